@@ -1,0 +1,198 @@
+"""The walker: step phases around a ZMP planner and the virtual tractor (paper secs. II-A, II-C, III).
+
+A step starts with both feet down. The planner's desired ZMP travels into the pivot sole; only once it is
+inside may the stepping foot lift off (t + T_L), and from then on the tractor tows it to the landing point.
+The step lands at T (its end is counted in ticks; a duration extension moves it later). After the last step
+the walker brings the capture point to the middle of the final support region and the robot to rest.
+
+Plant-agnostic: it reads an `Estimate` and returns a `Command` each tick; it never integrates the plant.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from controller import foot_guided
+from controller.planners import FootGuidedPlanner, StepContext
+from controller.support import Side, SupportRegion
+from controller.tractor import VirtualTractor, swing_path
+from controller.types import Command, Estimate, Event, Footstep, Landing, WalkParams
+
+DOUBLE = "double_support"
+SINGLE = "single_support"
+SETTLE = "settle"
+
+
+class Walker:
+    """Runs a footstep plan. `tick(k, estimate)` once per control tick k (t = k dt from the plan start)."""
+
+    def __init__(self, steps: list[Footstep], params: WalkParams, planner=None, ground=None,
+                 gravity: float = foot_guided.GRAVITY):
+        self.steps = list(steps)
+        self.params = params
+        self.planner = planner if planner is not None else FootGuidedPlanner()
+        self.ground = ground
+        self.gravity = gravity
+        self.events: list[Event] = []
+        self.landings: list[Landing] = []
+        self.step_index = 0
+        self.phase = DOUBLE if self.steps else SETTLE
+        self._step_start_tick = 0
+        self._landing_tick = self._ticks(params.step_duration)
+        self.tractor: VirtualTractor | None = None
+        self._extension_failed_reported = False
+        self.max_zmp_outside_support = 0.0  # [m], of the desired ZMP before any clipping
+        self.rest_goal: np.ndarray | None = None
+
+    # ---- helpers ----------------------------------------------------------------------------------
+    def _ticks(self, duration: float) -> int:
+        return int(round(duration / self.params.dt))
+
+    def _event(self, tick: int, kind: str, text: str, **data) -> None:
+        self.events.append(Event(tick, kind, text, data))
+
+    @property
+    def done(self) -> bool:
+        return self.step_index >= len(self.steps)
+
+    @property
+    def current_step(self) -> Footstep | None:
+        return None if self.done else self.steps[self.step_index]
+
+    def support_region(self, est: Estimate, single_side: Side | None) -> SupportRegion:
+        sole = self.params.sole
+        if single_side is not None:
+            return SupportRegion.of_soles(sole, [est.p_world_foot[single_side]])
+        return SupportRegion.of_soles(sole, [est.p_world_foot[Side.LEFT], est.p_world_foot[Side.RIGHT]])
+
+    def _zeta(self, p_com: np.ndarray, ground_height: float) -> float:
+        """zeta recomputed from the current COM height over the pivot sole (eq. 3)."""
+        return foot_guided.zeta_from_height(p_com[2] - ground_height, self.gravity)
+
+    # ---- the tick ---------------------------------------------------------------------------------
+    def tick(self, k: int, est: Estimate) -> Command:
+        if not self.done and self._landed(k, est):
+            self._land(k, est)
+        if self.done:
+            return self._settle(k, est)
+        return self._step(k, est)
+
+    def _landed(self, k: int, est: Estimate) -> bool:
+        if self.phase != SINGLE:
+            return False
+        if self.params.landing_by_contact:
+            swing = self.current_step.side
+            lifted_for = k - self._lift_tick
+            return est.foot_contact[swing] and lifted_for >= self._ticks(0.5 * self.params.min_swing_duration)
+        return k >= self._landing_tick
+
+    def _land(self, k: int, est: Estimate) -> None:
+        step = self.current_step
+        p_com, v_com = est.p_world_com, est.v_world_com
+        pivot_z = est.p_world_foot[step.side.other][2]
+        cp = p_com[:2] + v_com[:2] / self._zeta(p_com, pivot_z)
+        landing = Landing(step.side, k, (k - self._step_start_tick) * self.params.dt,
+                          np.asarray(step.p_world, dtype=float), est.p_world_foot[step.side].copy(), cp)
+        self.landings.append(landing)
+        self._event(k, "landing", f"{step.side.value} foot landed: error {landing.error * 1e3:.2f} mm, "
+                    f"capture-point error {landing.cp_error * 1e3:.2f} mm",
+                    foot=step.side.value, error=landing.error, cp_error=landing.cp_error)
+        self.step_index += 1
+        self.tractor = None
+        self._extension_failed_reported = False
+        self._step_start_tick = k
+        self._landing_tick = k + self._ticks(self.params.step_duration)
+        self.phase = DOUBLE if not self.done else SETTLE
+
+    def _step(self, k: int, est: Estimate) -> Command:
+        p = self.params
+        step = self.current_step
+        swing, pivot = step.side, step.side.other
+        p_pivot = est.p_world_foot[pivot]
+        zeta = self._zeta(est.p_world_com, p_pivot[2])
+        remaining = max(self._landing_tick - k, 1)
+        ctx = StepContext(k, p.dt, zeta, est.p_world_com[:2], est.v_world_com[:2],
+                          None if est.a_world_com is None else est.a_world_com[:2],
+                          p_pivot[:2], np.asarray(step.p_world, dtype=float)[:2], remaining)
+        pivot_sole = self.support_region(est, pivot)
+        region = pivot_sole if self.phase == SINGLE else self.support_region(est, None)
+        zmp, com_acc = self.planner.desired(ctx)
+
+        outside = region.signed_distance(zmp)
+        if outside > 0.0 and self.planner.extends:
+            zmp, com_acc, region, outside = self._extend(k, ctx, zmp, com_acc, region, outside)
+        self.max_zmp_outside_support = max(self.max_zmp_outside_support, outside)
+
+        if self.phase == DOUBLE and pivot_sole.contains(zmp):
+            self._lift_off(k, est, swing)
+            region = pivot_sole
+        elif self.phase == DOUBLE and self._landing_tick - k <= self._ticks(p.min_swing_duration):
+            # The ZMP has not reached the pivot sole in time: keep a minimum swing by delaying the landing.
+            self._landing_tick = k + self._ticks(p.min_swing_duration) + 1
+
+        command = Command(np.array([zmp[0], zmp[1], p_pivot[2]]), np.array([com_acc[0], com_acc[1], 0.0]),
+                          zeta, self.phase, region, swing_side=swing,
+                          landing_target=np.asarray(step.p_world, dtype=float),
+                          remaining_time=(self._landing_tick - k) * p.dt)
+        if self.phase == SINGLE:
+            p_ref, v_ref, a_ref = self.tractor.step((self._landing_tick - k) * p.dt, p.dt,
+                                                    est.p_world_foot[swing], est.v_world_foot[swing])
+            command.swing_p_ref, command.swing_v_ref, command.swing_a_ref = p_ref, v_ref, a_ref
+            command.tractor_point = self.tractor.position.copy()
+        else:
+            command.swing_p_ref = est.p_world_foot[swing].copy()
+            command.swing_v_ref = np.zeros(3)
+            command.swing_a_ref = np.zeros(3)
+        return command
+
+    def _extend(self, k, ctx, zmp, com_acc, region, outside):
+        """Sec. II-C: lengthen the remaining time until the desired ZMP lies inside the region."""
+        p = self.params
+        T = ctx.remaining_ticks * p.dt
+        max_ext = p.max_extension - (self._landing_tick - self._step_start_tick) * p.dt + p.step_duration
+        T_new = None
+        if max_ext > 0.0:
+            T_new = foot_guided.extended_duration(lambda t: self.planner.zmp_for_time(ctx, t), region, T,
+                                                  max_extension=max_ext)
+        if T_new is None:
+            if not self._extension_failed_reported:
+                self._event(k, "extension_failed",
+                            f"no step duration puts the desired ZMP inside the support ({outside * 1e3:.1f} mm out)",
+                            outside=outside)
+                self._extension_failed_reported = True
+            return zmp, com_acc, region, outside
+        ticks = max(int(math.ceil(T_new / p.dt - 1e-9)), ctx.remaining_ticks)
+        self._landing_tick = k + ticks
+        ctx.remaining_ticks = ticks
+        zmp, com_acc = self.planner.desired(ctx)
+        self._event(k, "extension", f"step extended by {(ticks * p.dt - T) * 1e3:.0f} ms "
+                    f"(ZMP was {outside * 1e3:.1f} mm outside)", old_remaining=T, new_remaining=ticks * p.dt)
+        return zmp, com_acc, region, max(region.signed_distance(zmp), 0.0)
+
+    def _lift_off(self, k: int, est: Estimate, swing: Side) -> None:
+        p = self.params
+        step = self.current_step
+        path = swing_path(est.p_world_foot[swing], step.p_world, self.ground, p.swing_clearance,
+                          heel=p.sole.heel_to_point, toe=p.sole.toe_from_point)
+        self.tractor = VirtualTractor(path, p.tractor_mass, p.tractor_alpha)
+        self.tractor.start()
+        self.phase = SINGLE
+        self._lift_tick = k
+        self._event(k, "lift_off", f"{swing.value} foot lifted off", foot=swing.value, path=path.sample(48))
+
+    def _settle(self, k: int, est: Estimate) -> Command:
+        """After the last step: drive the capture point to the middle of both soles and hold it (at rest)."""
+        region = self.support_region(est, None)
+        ground_z = 0.5 * (est.p_world_foot[Side.LEFT][2] + est.p_world_foot[Side.RIGHT][2])
+        if self.rest_goal is None:
+            self.rest_goal = 0.5 * (est.p_world_foot[Side.LEFT][:2] + est.p_world_foot[Side.RIGHT][:2])
+        zeta = self._zeta(est.p_world_com, ground_z)
+        cp = est.p_world_com[:2] + est.v_world_com[:2] / zeta
+        # xi' = zeta (xi - zmp) = -rate (xi - goal)  <=>  zmp = xi + rate / zeta (xi - goal)
+        zmp = cp + self.params.settle_rate / zeta * (cp - self.rest_goal)
+        zmp = region.closest_point(zmp)
+        com_acc = foot_guided.com_acceleration(est.p_world_com[:2], zmp, zeta)
+        return Command(np.array([zmp[0], zmp[1], ground_z]), np.array([com_acc[0], com_acc[1], 0.0]), zeta,
+                       SETTLE, region)

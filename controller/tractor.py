@@ -1,0 +1,248 @@
+"""The virtual tractor that tows the swing foot (paper sec. III, eqs. 28-32).
+
+A virtual point of mass m_VT runs along a spatial path p_r(s), s in [0, 1]: a NURBS curve in the vertical
+plane through takeoff and landing (eq. 28). It is driven by the minimum-effort input that delivers it to s = 1
+with s' = 0 at landing (eqs. 30-31) and pulled back by the reaction of the traction it exerts on the foot
+(eq. 29). The traction (eq. 32) is the minimum-effort acceleration that has the foot catch up with the
+tractor in alpha T. Nothing is a timed trajectory: a foot knocked off the path is towed back smoothly.
+
+Units and two choices the paper leaves open: s is the arc-length fraction along the path (|dp_r/ds| = L, the
+path length [m]), so that coincident control points (a cusp of the NURBS parameter) cannot stall the
+tractor; the traction f_VT [m/s^2] is an acceleration of the foot and its reaction on the tractor is the force
+m_foot f_VT projected on the unit tangent, so that eq. 29 reads, dimensionally consistent,
+
+    s'' = uA - (m_foot / m_VT) f_VT . t / L,   t = dp_r/ds / L.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+DEGREE = 3
+CORNER_WEIGHT = 3.0  # NURBS weight of PC1 and PC5: the path hugs the lift and descent corners
+
+
+def _clamped_uniform_knots(n_points: int, degree: int) -> np.ndarray:
+    inner = np.linspace(0.0, 1.0, n_points - degree + 1)
+    return np.concatenate([np.zeros(degree), inner, np.ones(degree)])
+
+
+class NurbsCurve:
+    """A clamped NURBS curve of degree 3 over s in [0, 1] with control points (M, 3) and weights (M,)."""
+
+    def __init__(self, control_points: np.ndarray, weights: np.ndarray):
+        self.control_points = np.asarray(control_points, dtype=float)
+        self.weights = np.asarray(weights, dtype=float)
+        self.knots = _clamped_uniform_knots(len(self.control_points), DEGREE)
+        # Homogeneous control points [w P, w].
+        self._homogeneous = np.hstack([self.control_points * self.weights[:, None], self.weights[:, None]])
+
+    def _span(self, s: float) -> int:
+        n = len(self.control_points) - 1
+        if s >= 1.0:
+            return n
+        return int(np.searchsorted(self.knots, s, side="right") - 1)
+
+    def _basis_and_derivative(self, s: float, span: int) -> tuple[np.ndarray, np.ndarray]:
+        """The DEGREE+1 non-zero basis functions at s and their first derivatives (de Boor / Cox recursion)."""
+        k = self.knots
+        p = DEGREE
+        left = np.zeros(p + 1)
+        right = np.zeros(p + 1)
+        table = np.zeros((p + 1, p + 1))  # table[j][r]: basis of degree j; lower triangle keeps knot differences
+        table[0, 0] = 1.0
+        for j in range(1, p + 1):
+            left[j] = s - k[span + 1 - j]
+            right[j] = k[span + j] - s
+            saved = 0.0
+            for r in range(j):
+                table[j, r] = right[r + 1] + left[j - r]
+                temp = table[r, j - 1] / table[j, r]
+                table[r, j] = saved + right[r + 1] * temp
+                saved = left[j - r] * temp
+            table[j, j] = saved
+        basis = table[:, p].copy()
+        deriv = np.zeros(p + 1)
+        for r in range(p + 1):
+            d = 0.0
+            if r >= 1:
+                d += table[r - 1, p - 1] / table[p, r - 1]
+            if r <= p - 1:
+                d -= table[r, p - 1] / table[p, r]
+            deriv[r] = p * d
+        return basis, deriv
+
+    def evaluate(self, s: float) -> tuple[np.ndarray, np.ndarray]:
+        """(p_r(s), dp_r/ds) [m], [m per unit s] at s in [0, 1]."""
+        s = min(max(s, 0.0), 1.0)
+        span = min(self._span(s), len(self.control_points) - 1)
+        span = max(span, DEGREE)
+        basis, deriv = self._basis_and_derivative(s, span)
+        rows = self._homogeneous[span - DEGREE: span + 1]
+        a = basis @ rows
+        da = deriv @ rows
+        w, dw = a[3], da[3]
+        point = a[:3] / w
+        return point, (da[:3] - dw * point) / w
+
+    def sample(self, count: int) -> np.ndarray:
+        """(count, 3) points at s evenly spaced in [0, 1]."""
+        return np.array([self.evaluate(s)[0] for s in np.linspace(0.0, 1.0, count)])
+
+
+class ArcLengthPath:
+    """A curve re-parameterised by arc-length fraction s in [0, 1], tabulated on `samples` points."""
+
+    def __init__(self, curve: NurbsCurve, samples: int = 600):
+        self.curve = curve
+        self.points = curve.sample(samples)
+        seg = np.linalg.norm(np.diff(self.points, axis=0), axis=1)
+        self.cumulative = np.concatenate([[0.0], np.cumsum(seg)])
+        self.length = float(self.cumulative[-1])
+        chords = np.diff(self.points, axis=0)
+        norms = np.where(seg > 1e-12, seg, 1.0)[:, None]
+        self._tangents = np.where(seg[:, None] > 1e-12, chords / norms, 0.0)
+
+    def evaluate(self, s: float) -> tuple[np.ndarray, np.ndarray]:
+        """(p_r(s) [m], unit tangent) at arc-length fraction s (clipped to [0, 1])."""
+        if self.length <= 1e-12:
+            return self.points[0].copy(), np.zeros(3)
+        d = min(max(s, 0.0), 1.0) * self.length
+        i = min(int(np.searchsorted(self.cumulative, d, side="right")) - 1, len(self._tangents) - 1)
+        i = max(i, 0)
+        seg = self.cumulative[i + 1] - self.cumulative[i]
+        w = (d - self.cumulative[i]) / seg if seg > 1e-12 else 0.0
+        return self.points[i] + w * (self.points[i + 1] - self.points[i]), self._tangents[i]
+
+    def sample(self, count: int) -> np.ndarray:
+        return np.array([self.evaluate(s)[0] for s in np.linspace(0.0, 1.0, count)])
+
+
+def swing_path(p_takeoff: np.ndarray, p_landing: np.ndarray, ground, clearance: float,
+               heel: float = 0.0, toe: float = 0.0) -> "ArcLengthPath":
+    """The tractor's path (eq. 28, Fig. 2): 7 control points in the vertical plane through takeoff and landing.
+
+    p_takeoff, p_landing: foot points [m] (world); ground: an object with `height_at(x)` and
+    `max_height_between(x_a, x_b)` (models.terrain.Terrain) or None for flat ground at the takeoff height;
+    clearance h [m]; heel, toe [m]: the sole's extent behind and ahead of the foot point, so that the ground
+    "under the foot" at a path point is the highest ground under the whole sole there.
+
+    PC0 = takeoff, PC6 = landing; PC1 and PC5 straight above them, PC3 above the highest ground point PH (the
+    closest to PC0 if tied), all at the top height zH + h; PC2 and PC4 halfway between PC1-PC3 and PC3-PC5, so
+    that PC3 coincides with PC2 (or PC4) when PH coincides with PC0 (or PC6). PC4 also reaches at least the
+    far end of the highest plateau, so that the top section covers all of it (a descending tread's edge).
+    """
+    p0 = np.asarray(p_takeoff, dtype=float)
+    p6 = np.asarray(p_landing, dtype=float)
+    delta = p6[:2] - p0[:2]
+    length = float(np.linalg.norm(delta))
+    direction = delta / length if length > 1e-9 else np.array([1.0, 0.0])
+    u_h, z_h, u_plateau_end = 0.0, max(p0[2], p6[2]), 0.0
+    if ground is not None:
+        u_h, z_h, u_plateau_end = _highest_point(p0, direction, length, ground, heel, toe)
+        z_h = max(z_h, p0[2], p6[2])
+    z_top = z_h + clearance
+
+    def at(u: float, z: float) -> np.ndarray:
+        return np.array([p0[0] + u * direction[0], p0[1] + u * direction[1], z])
+
+    u_h = min(max(u_h, 0.0), length)
+    u4 = min(max(0.5 * (u_h + length), u_plateau_end), length)
+    control = np.array([p0, at(0.0, z_top), at(0.5 * u_h, z_top), at(u_h, z_top), at(u4, z_top),
+                        at(length, z_top), p6])
+    weights = np.array([1.0, CORNER_WEIGHT, 1.0, 1.0, 1.0, CORNER_WEIGHT, 1.0])
+    return ArcLengthPath(NurbsCurve(control, weights))
+
+
+def _highest_point(p0, direction, length, ground, heel, toe) -> tuple[float, float, float]:
+    """Along the swing line: (u of PH [m], its height [m], u where the highest plateau ends [m]).
+
+    The ground under the sole at path abscissa u is the highest ground over [u - heel, u + toe] along the
+    line (for a walk along x this is exact; the terrain varies with x only)."""
+    dx = direction[0]
+    # Candidate abscissae: the ends and every terrain edge shifted by the sole extent.
+    candidates = {0.0, length}
+    if abs(dx) > 1e-9:
+        for e in ground.edges_x():
+            for shift in (-toe, heel):
+                u = ((e - p0[0]) / dx) + shift * np.sign(dx)
+                for eps in (-1e-6, 1e-6):
+                    if 0.0 <= u + eps <= length:
+                        candidates.add(u + eps)
+    us = np.array(sorted(candidates))
+    heights = np.array([_height_under_sole(p0, direction, u, ground, heel, toe) for u in us])
+    top = heights.max()
+    on_top = us[heights >= top - 1e-9]
+    return float(on_top.min()), float(top), float(on_top.max())
+
+
+def _height_under_sole(p0, direction, u, ground, heel, toe) -> float:
+    x_back = p0[0] + (u - heel) * direction[0]
+    x_front = p0[0] + (u + toe) * direction[0]
+    x_at, h = ground.max_height_between(x_back, x_front)
+    return h
+
+
+@dataclass
+class TractorState:
+    s: float = 0.0  # path parameter
+    s_rate: float = 0.0  # [1/s]
+    driving: bool = False  # uA and f_VT active (the desired ZMP has entered the pivot sole)
+
+
+class VirtualTractor:
+    """Eqs. 29-32 integrated per tick. One instance per swing.
+
+    mass [kg]: m_VT; alpha: catch-up fraction (0, 1); foot_mass [kg]: mass of the towed foot (reaction on the
+    tractor); min_time [s]: floor of the remaining time in the gains (they are singular at T = 0).
+    """
+
+    def __init__(self, path: ArcLengthPath, mass: float = 1.0, alpha: float = 2.0 / 3.0,
+                 foot_mass: float = 1.0, min_time: float = 0.01):
+        if not 0.0 < alpha < 1.0:
+            raise ValueError(f"tractor alpha must be in (0, 1), got {alpha!r}")
+        self.path = path
+        self.mass = mass
+        self.alpha = alpha
+        self.foot_mass = foot_mass
+        self.min_time = min_time
+        self.state = TractorState()
+        self.position, self._tangent = path.evaluate(0.0)
+
+    def start(self) -> None:
+        """Activate the driving input and the traction (time t + T_L, eqs. 31-32)."""
+        self.state.driving = True
+
+    def step(self, remaining_time: float, dt: float, p_foot: np.ndarray, v_foot: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Advance one tick of dt [s] with T = remaining_time [s] to landing and the measured foot p, v [m, m/s].
+
+        Returns (p_ref, v_ref, a_ref): the swing-foot reference for the end of the tick [m, m/s] and the traction
+        acceleration f_VT used over it [m/s^2]. Before `start`, the reference is the foot held where it is.
+        """
+        st = self.state
+        p_foot = np.asarray(p_foot, dtype=float)
+        v_foot = np.asarray(v_foot, dtype=float)
+        if not st.driving:
+            return p_foot.copy(), np.zeros(3), np.zeros(3)
+        T = max(remaining_time, self.min_time)
+        aT = max(self.alpha * T, self.min_time)
+        f_vt = 6.0 / aT * ((self.position - p_foot) / aT - 2.0 * v_foot / 3.0)  # eq. 32
+        u_a = 6.0 / T * ((1.0 - st.s) / T - 2.0 * st.s_rate / 3.0)  # eq. 31
+        reaction = 0.0
+        if self.path.length > 1e-9:
+            reaction = self.foot_mass / self.mass * float(f_vt @ self._tangent) / self.path.length
+        s_acc = u_a - reaction  # eq. 29
+        st.s += st.s_rate * dt + 0.5 * s_acc * dt * dt
+        st.s_rate += s_acc * dt
+        if st.s >= 1.0:
+            st.s, st.s_rate = 1.0, min(st.s_rate, 0.0)
+        elif st.s < 0.0:
+            st.s, st.s_rate = 0.0, max(st.s_rate, 0.0)
+        self.position, self._tangent = self.path.evaluate(st.s)  # eq. 28
+        p_ref = p_foot + v_foot * dt + 0.5 * f_vt * dt * dt
+        v_ref = v_foot + f_vt * dt
+        return p_ref, v_ref, f_vt

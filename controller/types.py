@@ -1,0 +1,96 @@
+"""The data that crosses the controller / plant interface, once per tick (plain numpy).
+
+One controller, many plants: a plant (the point-mass COM-ZMP model, the MuJoCo humanoid) fills an `Estimate`
+each tick; the controller answers with a `Command`. World frame, SI units throughout.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controller.support import Side, SoleShape, SupportRegion
+
+
+@dataclass(frozen=True)
+class Footstep:
+    """A planned landing: which foot, and where its nominal point lands (world) [m]."""
+
+    side: Side
+    p_world: np.ndarray  # (3,)
+
+
+@dataclass
+class Estimate:
+    """The measured state a plant reports at the start of a tick."""
+
+    p_world_com: np.ndarray  # (3,) [m]
+    v_world_com: np.ndarray  # (3,) [m/s]
+    p_world_foot: dict[Side, np.ndarray]  # nominal foot points (3,) [m]
+    v_world_foot: dict[Side, np.ndarray]  # (3,) [m/s]
+    foot_contact: dict[Side, bool]
+    a_world_com: np.ndarray | None = None  # (3,) [m/s^2]; only preview control needs it
+    p_world_cop: np.ndarray | None = None  # (3,) [m] measured centre of pressure (actual ZMP)
+
+
+@dataclass
+class Command:
+    """What the controller asks of the plant for one tick."""
+
+    zmp: np.ndarray  # (3,) desired ZMP [m]; z = height of the ZMP plane (pivot sole)
+    com_acc: np.ndarray  # (3,) desired COM acceleration [m/s^2] (eqs. 1-2; z: 0)
+    zeta: float  # [1/s]
+    phase: str  # "double_support" | "single_support" | "settle"
+    support: SupportRegion  # the support region in force
+    swing_side: Side | None = None
+    swing_p_ref: np.ndarray | None = None  # (3,) [m] swing-foot reference at the end of the tick
+    swing_v_ref: np.ndarray | None = None  # (3,) [m/s]
+    swing_a_ref: np.ndarray | None = None  # (3,) [m/s^2]
+    tractor_point: np.ndarray | None = None  # (3,) [m]
+    landing_target: np.ndarray | None = None  # (3,) [m] current step's desired landing point
+    remaining_time: float = 0.0  # [s] T
+
+
+@dataclass
+class Event:
+    """A step event, for the recording and the summary."""
+
+    tick: int
+    kind: str  # "lift_off" | "landing" | "extension" | "extension_failed" | "rest" ...
+    text: str
+    data: dict = field(default_factory=dict)
+
+
+@dataclass
+class Landing:
+    foot: Side
+    tick: int
+    step_duration: float  # [s] T actually used, after any extension
+    planned: np.ndarray  # (3,) [m]
+    actual: np.ndarray  # (3,) [m]
+    cp: np.ndarray  # (2,) [m] capture point at the landing instant
+
+    @property
+    def error(self) -> float:
+        return float(np.linalg.norm(self.actual[:2] - self.planned[:2]))
+
+    @property
+    def cp_error(self) -> float:
+        return float(np.linalg.norm(self.cp - self.planned[:2]))
+
+
+@dataclass(frozen=True)
+class WalkParams:
+    """Step-level parameters [SI]; see the scenario format."""
+
+    dt: float = 0.001  # [s]
+    step_duration: float = 0.8  # [s] T
+    swing_clearance: float = 0.02  # [m] h
+    tractor_mass: float = 1.0  # [kg]
+    tractor_alpha: float = 2.0 / 3.0
+    sole: SoleShape = SoleShape(0.09, 0.06, 0.04)
+    max_extension: float = 2.0  # [s] the most a step may be lengthened
+    settle_rate: float = 3.0  # [1/s] capture-point convergence rate at rest
+    landing_by_contact: bool = False  # full body: touchdown (contact) ends the step, not the clock
+    min_swing_duration: float = 0.2  # [s] a lift-off later than T - this delays the landing

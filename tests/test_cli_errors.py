@@ -1,0 +1,82 @@
+"""Bad input: exit code 2 and one exact line on stderr naming the file, the key and the value."""
+
+import textwrap
+
+import pytest
+
+from tools.cli import main
+
+GOOD = textwrap.dedent("""\
+    robot = "point-mass"
+    [walk]
+    step_duration = 0.8
+    steps = [ { foot = "left", at = [0.12, 0.05, 0.0] } ]
+    """)
+
+CASES = [
+    ("unknown_top", 'colour = "red"\n' + GOOD, "colour: unknown key (got 'red')"),
+    ("bad_robot", GOOD.replace('"point-mass"', '"atlas"'), "robot: must be one of point-mass, talos, g1 (got 'atlas')"),
+    ("neg_duration", GOOD.replace("0.8", "-0.8"), "walk.step_duration: must be > 0 (got -0.8)"),
+    ("wrong_type", GOOD.replace("0.8", '"fast"'), "walk.step_duration: must be a finite number (got 'fast')"),
+    ("nan", GOOD.replace("0.8", "nan"), "walk.step_duration: must be a finite number (got nan)"),
+    ("bad_foot", GOOD.replace('"left"', '"middle"'), "walk.steps[0].foot: must be one of left, right (got 'middle')"),
+    ("short_vec", GOOD.replace("[0.12, 0.05, 0.0]", "[0.12, 0.05]"),
+     "walk.steps[0].at: must be a list of 3 finite numbers (got [0.12, 0.05])"),
+    ("off_terrain", GOOD.replace("[0.12, 0.05, 0.0]", "[0.12, 0.05, 0.2]"),
+     "walk.steps[0].at: z must be the ground height 0.000 m there (got [0.12, 0.05, 0.2])"),
+    ("too_far", GOOD.replace("[0.12, 0.05, 0.0]", "[2.0, 0.05, 0.0]"),
+     "walk.steps[0].at: 2.002 m from the pivot foot, beyond the point-mass limit of 1.0 m (got [2.0, 0.05, 0.0])"),
+    ("overlap", GOOD.replace("[0.12, 0.05, 0.0]", "[0.01, -0.04, 0.0]"),
+     "walk.steps[0].at: the sole would overlap the other foot's sole (got [0.01, -0.04, 0.0])"),
+    ("unknown_walk", GOOD.replace("step_duration = 0.8", "step_duration = 0.8\nspeed = 2"),
+     "walk.speed: unknown key (got 2)"),
+    ("both", GOOD.replace("step_duration = 0.8", "step_duration = 0.8\ngoal = [1.0, 0.0]"),
+     "walk.steps: give exactly one of steps and goal (got [{'foot': 'left', 'at': [0.12, 0.05, 0.0]}])"),
+    ("disturbance_kind", GOOD + '[[disturbances]]\nkind = "earthquake"\n',
+     "disturbances[0].kind: must be one of push, zmp_offset, zmp_noise (got 'earthquake')"),
+    ("push_no_force", GOOD + '[[disturbances]]\nkind = "push"\nstart = 1.0\nduration = 0.1\n',
+     "disturbances[0].force: is required (got None)"),
+    ("stairs_count", GOOD + '[terrain]\nkind = "stairs"\nstart = 0.5\nrise = 0.03\nrun = 0.2\ncount = 0\n',
+     "terrain.count: must be >= 1 (got 0)"),
+    ("zmp_noise_full_body", 'robot = "talos"\n[walk]\nstep_duration = 1.0\ngoal = [1.0, 0.0]\n'
+     '[[disturbances]]\nkind = "zmp_noise"\namplitude = [0.01, 0.01]\n',
+     "disturbances[0].kind: is for the point mass only (a full-body robot takes pushes) (got 'zmp_noise')"),
+    ("sole_full_body", 'robot = "g1"\n[sole]\nlength = 0.1\n[walk]\nstep_duration = 1.0\ngoal = [1.0, 0.0]\n',
+     "sole: is for the point mass only (a full-body robot takes its soles from its model) (got {'length': 0.1})"),
+    ("not_toml", "robot = \n", None),
+]
+
+
+@pytest.mark.parametrize("name,text,message", CASES, ids=[c[0] for c in CASES])
+def test_bad_scenario_exits_2_with_one_line(tmp_path, capsys, name, text, message):
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text)
+    code = main(["run", str(path), "--out", str(tmp_path / "out"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err
+    if message is not None:
+        assert lines[0] == f"footguided: error: {path}: {message}"
+    else:
+        assert lines[0].startswith(f"footguided: error: {path}: not valid TOML")
+
+
+def test_missing_file(tmp_path, capsys):
+    path = tmp_path / "nope.toml"
+    assert main(["run", str(path), "--quiet"]) == 2
+    assert capsys.readouterr().err.strip() == f"footguided: error: {path}: cannot read the file (No such file or directory)"
+
+
+def test_bad_duration_option(tmp_path, capsys):
+    path = tmp_path / "ok.toml"
+    path.write_text(GOOD)
+    assert main(["run", str(path), "--duration", "-1", "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    assert capsys.readouterr().err.strip() == "footguided: error: --duration: must be > 0 s (got -1.0)"
+
+
+def test_bad_option_is_one_line(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["run"])
+    assert e.value.code == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1

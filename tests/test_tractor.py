@@ -1,0 +1,99 @@
+"""The virtual tractor (eqs. 28-32): NURBS path, arrival at landing, catch-up, clearance over the ground."""
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings, strategies as st
+
+from controller.tractor import NurbsCurve, VirtualTractor, swing_path
+from models.terrain import Block, Terrain
+
+HEEL, TOE = 0.04, 0.05
+
+
+def _swing(path, T, dt=1e-3, p0=None, kick=None):
+    tractor = VirtualTractor(path)
+    tractor.start()
+    p = path.evaluate(0.0)[0].copy() if p0 is None else np.array(p0, dtype=float)
+    v = np.zeros(3)
+    n = int(round(T / dt))
+    history = []
+    for k in range(n):
+        if kick is not None and k == n // 3:
+            v = v + kick
+        p, v, _ = tractor.step((n - k) * dt, dt, p, v)
+        history.append(tractor.state.s)
+    return tractor, p, v, np.array(history)
+
+
+def test_nurbs_derivative_matches_finite_differences():
+    rng = np.random.default_rng(3)
+    curve = NurbsCurve(rng.normal(size=(7, 3)), np.array([1.0, 3.0, 1.0, 0.7, 1.0, 3.0, 1.0]))
+    for s in (0.05, 0.2, 0.26, 0.5, 0.74, 0.9):
+        _, d = curve.evaluate(s)
+        e = 1e-6
+        fd = (curve.evaluate(s + e)[0] - curve.evaluate(s - e)[0]) / (2 * e)
+        assert np.allclose(d, fd, atol=1e-6)
+    assert np.allclose(curve.evaluate(0.0)[0], curve.control_points[0])
+    assert np.allclose(curve.evaluate(1.0)[0], curve.control_points[-1])
+
+
+@pytest.mark.parametrize("T", [0.3, 0.5, 0.8, 1.4])
+def test_tractor_arrives_at_landing_and_the_foot_catches_up(T):
+    landing = np.array([0.25, 0.05, 0.0])
+    path = swing_path(np.array([0.0, 0.05, 0.0]), landing, None, 0.02, HEEL, TOE)
+    tractor, p, v, s = _swing(path, T)
+    assert tractor.state.s == pytest.approx(1.0, abs=1e-9) and tractor.state.s_rate == pytest.approx(0.0, abs=1e-9)
+    assert s[int(0.9 * len(s))] < 1.0  # delivered on time, not early
+    assert np.all(np.diff(s) >= -1e-9)  # never runs backwards on an undisturbed swing
+    assert np.linalg.norm(p - landing) < 2e-3
+
+
+def test_a_knocked_foot_is_towed_back():
+    landing = np.array([0.25, 0.05, 0.0])
+    path = swing_path(np.array([0.0, 0.05, 0.0]), landing, None, 0.03, HEEL, TOE)
+    _, p, _, _ = _swing(path, 0.8, kick=np.array([0.0, 0.5, 0.3]))  # 0.5 m/s sideways, 0.3 up
+    assert np.linalg.norm(p - landing) < 2e-3
+
+
+def test_flat_ground_still_lifts_the_foot():
+    path = swing_path(np.array([0.0, 0.0, 0.0]), np.array([0.2, 0.0, 0.0]), Terrain("flat"), 0.02, HEEL, TOE)
+    assert path.points[:, 2].max() == pytest.approx(0.02, abs=1e-6)
+
+
+def _ground_profiles():
+    step_up = st.builds(lambda x, h: Terrain("stairs", start=x, rise=h, run=1.0, count=1),
+                        st.floats(0.10, 0.20), st.floats(0.01, 0.10))
+    step_down = st.builds(lambda x, h: Terrain("stairs", start=x, rise=-h, run=1.0, count=1),
+                          st.floats(0.10, 0.20), st.floats(0.01, 0.10))
+    block = st.builds(lambda x0, w, h: Terrain("blocks", blocks=(Block(x0, x0 + w, h),)),
+                      st.floats(0.08, 0.15), st.floats(0.02, 0.08), st.floats(0.01, 0.08))
+    return st.one_of(step_up, step_down, block, st.just(Terrain("flat")))
+
+
+def _under_sole(terrain, x):
+    return max(terrain.max_height_between(x - HEEL, x + TOE)[1], 0.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(terrain=_ground_profiles(), x_land=st.floats(0.28, 0.45), y0=st.floats(-0.1, 0.1),
+       dy=st.floats(-0.05, 0.05), h=st.floats(0.01, 0.05))
+def test_path_clears_the_ground_by_h(terrain, x_land, y0, dy, h):
+    x0 = 0.0
+    assume(terrain.tread_bounds(x0)[1] >= x0 + TOE and terrain.tread_bounds(x_land)[0] <= x_land - HEEL)
+    assume(terrain.tread_bounds(x_land)[1] >= x_land + TOE)
+    p0 = np.array([x0, y0, terrain.height_at(x0)])
+    p6 = np.array([x_land, y0 + dy, terrain.height_at(x_land)])
+    path = swing_path(p0, p6, terrain, h, HEEL, TOE)
+    pts = path.points
+    x_h, z_h = terrain.max_height_between(x0 - HEEL, x_land + TOE)
+    # 1. the path clears the highest ground point by h ...
+    above = [p[2] for p in pts if abs(p[0] - np.clip(x_h, x0, x_land)) < 2e-3]
+    assert max(above) >= z_h + h - 1e-6
+    # 2. ... and everywhere between the soles' footprints its sole is above the ground under it, by h where
+    # the ground is at its highest (the sole plane away from takeoff and landing)
+    for p in pts:
+        ground = _under_sole(terrain, p[0])
+        assert p[2] >= ground - 1e-6
+        if ground >= z_h - 1e-9 and x0 + 0.01 < p[0] < x_land - 0.01 and p[2] < ground + h - 1e-6:
+            # near the landing tread's own height, the descent onto it is allowed
+            assert abs(ground - p6[2]) < 1e-9 or abs(ground - p0[2]) < 1e-9

@@ -1,0 +1,110 @@
+"""The paper's COM-ZMP model as a plant (sec. IV): exact integration per tick, kinematic feet.
+
+x'' = zeta^2 (x - xZ) + F / m on each horizontal axis, integrated in closed form over each tick with the
+actual ZMP held constant (a push F enters as a ZMP shift of -F / (m zeta^2)). The actual ZMP is the
+commanded one plus the scenario's ZMP disturbances, confined to the support polygon of the feet on the
+ground (no real contact can put it outside). The COM height stays at its initial height over the ground
+under the support feet. Feet are kinematic: the swing foot is set to the tractor's reference each tick and
+put down on the ground when the walker lands it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from controller.support import Side, SupportRegion
+from controller.types import Command, Estimate
+
+
+class PointMassPlant:
+    def __init__(self, p_com, p_left, p_right, mass: float, sole, dt: float, terrain, disturbances=(),
+                 seed: int = 0, gravity: float = 9.8):
+        self.dt = dt
+        self.mass = mass
+        self.sole = sole
+        self.terrain = terrain
+        self.gravity = gravity
+        self.p_com = np.array(p_com, dtype=float)
+        self.v_com = np.zeros(3)
+        self.a_com = np.zeros(3)
+        self.p_foot = {Side.LEFT: np.array(p_left, dtype=float), Side.RIGHT: np.array(p_right, dtype=float)}
+        self.v_foot = {Side.LEFT: np.zeros(3), Side.RIGHT: np.zeros(3)}
+        self.contact = {Side.LEFT: True, Side.RIGHT: True}
+        self.com_height = self.p_com[2] - max(p_left[2], p_right[2])  # [m] over the support ground
+        self.disturbances = tuple(disturbances)
+        # One generator per noise disturbance, seeded from the scenario (or the run's seed): reproducible.
+        self._noise_rng = {i: np.random.default_rng(d.seed if d.seed is not None else seed)
+                           for i, d in enumerate(self.disturbances) if d.kind == "zmp_noise"}
+        self.zmp_actual = np.array([self.p_com[0], self.p_com[1], 0.0])
+        self.force = np.zeros(3)
+
+    def estimate(self) -> Estimate:
+        return Estimate(self.p_com.copy(), self.v_com.copy(),
+                        {s: p.copy() for s, p in self.p_foot.items()},
+                        {s: v.copy() for s, v in self.v_foot.items()},
+                        dict(self.contact), a_world_com=self.a_com.copy(), p_world_cop=self.zmp_actual.copy())
+
+    def support(self) -> SupportRegion:
+        down = [p for s, p in self.p_foot.items() if self.contact[s]]
+        return SupportRegion.of_soles(self.sole, down)
+
+    def _zmp_disturbance(self, t: float) -> np.ndarray:
+        delta = np.zeros(2)
+        for i, d in enumerate(self.disturbances):
+            if d.kind == "zmp_offset" and d.active(t):
+                delta += d.offset
+            elif d.kind == "zmp_noise":
+                draw = self._noise_rng[i].uniform(-1.0, 1.0, 2)  # drawn every tick, used while active
+                if d.active(t):
+                    delta += np.asarray(d.amplitude) * draw
+        return delta
+
+    def _push(self, t: float) -> np.ndarray:
+        force = np.zeros(3)
+        for d in self.disturbances:
+            if d.kind == "push" and d.active(t):
+                force += d.force
+        return force
+
+    def apply(self, k: int, command: Command) -> None:
+        """Advance one tick [k dt, (k+1) dt) under the command."""
+        t = k * self.dt
+        self._move_feet(command)
+        support = self.support()
+        zmp = support.closest_point(command.zmp[:2] + self._zmp_disturbance(t))
+        ground = max(p[2] for s, p in self.p_foot.items() if self.contact[s])
+        zeta = math.sqrt(self.gravity / self.com_height)
+        self.force = self._push(t)
+        zmp_effective = zmp - self.force[:2] / (self.mass * zeta * zeta)
+        c, s = math.cosh(zeta * self.dt), math.sinh(zeta * self.dt)
+        dx = self.p_com[:2] - zmp_effective
+        v = self.v_com[:2]
+        self.p_com[:2] = zmp_effective + dx * c + v * (s / zeta)
+        self.v_com[:2] = dx * (zeta * s) + v * c
+        self.a_com[:2] = zeta * zeta * (self.p_com[:2] - zmp_effective)
+        self.p_com[2] = ground + self.com_height
+        self.zmp_actual = np.array([zmp[0], zmp[1], ground])
+
+    def _move_feet(self, command: Command) -> None:
+        swing = command.swing_side if command.phase == "single_support" else None
+        for side in (Side.LEFT, Side.RIGHT):
+            if side is swing:
+                self.contact[side] = False
+                self.p_foot[side] = np.array(command.swing_p_ref, dtype=float)
+                self.v_foot[side] = np.array(command.swing_v_ref, dtype=float)
+            elif not self.contact[side]:  # put down where it is
+                p = self.p_foot[side]
+                p[2] = float(self.terrain.height_at(p[0]))
+                self.v_foot[side] = np.zeros(3)
+                self.contact[side] = True
+
+    def fell(self) -> str | None:
+        """A fall reason, or None: a non-finite state, or the COM leaning past 45 deg off its support."""
+        if not (np.all(np.isfinite(self.p_com)) and np.all(np.isfinite(self.v_com))):
+            return "non-finite state"
+        lean = self.support().signed_distance(self.p_com[:2])
+        if lean > self.com_height:
+            return f"COM {lean:.2f} m outside the support region (more than its height)"
+        return None

@@ -1,0 +1,161 @@
+"""One run of a scenario: plant + walker, ticked at dt, traced, then summarised (and recorded by the caller).
+
+The tick, in order: read the plant -> controller (step phase, law, tractor) -> plant step -> trace.
+Every stage is timed (tick_us in the summary). A fall stops the run; whatever was traced is kept.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controller.gait import Walker
+from controller.planners import FootGuidedPlanner, PreviewPlanner, zmp_reference
+from controller.support import Side
+from controller.types import WalkParams
+from tools.scenario import Scenario
+from tools.trace import PHASES, Trace
+
+# Preview control's ZMP reference shifts to the pivot over this fraction of each step (its double support).
+# Shorter ramps (0.2 T) demand a lateral kick far outside the soles from a standing start and the point mass
+# falls in Cases I and II (measured); 0.35 T is the shortest tried that completes both.
+PREVIEW_DOUBLE_SUPPORT_FRACTION = 0.35
+SETTLE_DURATION = 2.0  # [s] after the plan is done, when the scenario gives no duration
+REST_SPEED = 0.01  # [m/s] COM speed under which the robot is at rest
+
+
+@dataclass
+class RunResult:
+    scenario: Scenario
+    planner: str
+    seed: int
+    trace: Trace
+    walker: Walker
+    wall_time: float
+    stage_ns: dict[str, np.ndarray]
+    fall_reason: str | None
+    at_rest: bool
+    final_cp_inside: bool
+    extra: dict = field(default_factory=dict)  # plant-specific summary entries
+    extra_logger: object = None  # plant-specific recording entities: callable(result)
+
+    @property
+    def completed(self) -> bool:
+        return self.fall_reason is None and self.walker.done and self.at_rest and self.final_cp_inside
+
+
+def walk_params(sc: Scenario, sole) -> WalkParams:
+    return WalkParams(dt=sc.dt, step_duration=sc.walk.step_duration, swing_clearance=sc.walk.swing_clearance,
+                      tractor_mass=sc.walk.tractor_mass, tractor_alpha=sc.walk.tractor_alpha, sole=sole)
+
+
+def make_planner(name: str, sc: Scenario, params: WalkParams, zeta: float, start_feet: dict, horizon_ticks: int):
+    if name == "foot_guided":
+        return FootGuidedPlanner()
+    if name == "preview":
+        step_ticks = int(round(params.step_duration / params.dt))
+        ref = zmp_reference(start_feet, list(sc.walk.steps), step_ticks, ramp_ticks=int(round(PREVIEW_DOUBLE_SUPPORT_FRACTION * step_ticks)),
+                            tail_ticks=horizon_ticks)
+        return PreviewPlanner(zeta, params.dt, ref)
+    raise ValueError(f"unknown planner {name!r} (foot_guided, preview)")
+
+
+def max_ticks(sc: Scenario, params: WalkParams, duration: float | None) -> int:
+    if duration is not None:
+        return int(round(duration / sc.dt))
+    n_steps = len(sc.walk.steps) if sc.walk.steps else 0
+    worst = n_steps * (params.step_duration + params.max_extension) + SETTLE_DURATION + 1.0
+    return int(math.ceil(worst / sc.dt))
+
+
+def run_scenario(sc: Scenario, planner_name: str = "foot_guided", seed: int = 0, duration: float | None = None,
+                 progress=None, viewer: bool = False) -> RunResult:
+    """Run a scenario on its plant: the point mass, or a MuJoCo humanoid."""
+    if sc.is_point_mass:
+        return run_point_mass(sc, planner_name, seed, duration, progress)
+    from tools.full_body import run_full_body
+
+    return run_full_body(sc, planner_name, seed, duration, progress, viewer=viewer)
+
+
+def run_point_mass(sc: Scenario, planner_name: str = "foot_guided", seed: int = 0,
+                   duration: float | None = None, progress=None) -> RunResult:
+    from tools.plants.point_mass import PointMassPlant
+
+    params = walk_params(sc, sc.sole)
+    ini = sc.initial
+    plant = PointMassPlant(ini.com, ini.left_foot, ini.right_foot, ini.mass, sc.sole, sc.dt, sc.terrain,
+                           sc.disturbances, seed=seed)
+    zeta0 = math.sqrt(9.8 / plant.com_height)
+    duration = duration if duration is not None else sc.duration
+    capacity = max_ticks(sc, params, duration)
+    start_feet = {Side.LEFT: np.array(ini.left_foot), Side.RIGHT: np.array(ini.right_foot)}
+    planner = make_planner(planner_name, sc, params, zeta0, start_feet, capacity)
+    walker = Walker(list(sc.walk.steps), params, planner, ground=sc.terrain)
+    return _loop(sc, plant, walker, planner_name, seed, capacity, duration is None, progress)
+
+
+def _loop(sc, plant, walker, planner_name, seed, capacity, stop_after_settle, progress) -> RunResult:
+    trace = Trace(capacity, sc.dt)
+    stages = {name: np.zeros(capacity, dtype=np.int64) for name in ("estimate", "controller", "plant", "log", "total")}
+    settle_ticks = int(round(SETTLE_DURATION / sc.dt))
+    done_tick = None
+    fall = None
+    clock = time.perf_counter_ns
+    wall0 = time.perf_counter()
+    k = 0
+    for k in range(capacity):
+        t0 = clock()
+        est = plant.estimate()
+        t1 = clock()
+        cmd = walker.tick(k, est)
+        t2 = clock()
+        plant.apply(k, cmd)
+        t3 = clock()
+        _trace_tick(trace, est, cmd, plant)
+        t4 = clock()
+        stages["estimate"][k], stages["controller"][k] = t1 - t0, t2 - t1
+        stages["plant"][k], stages["log"][k], stages["total"][k] = t3 - t2, t4 - t3, t4 - t0
+        if progress is not None and k % 100 == 0:
+            progress(k, capacity)
+        fall = plant.fell()
+        if fall is not None:
+            break
+        if walker.done and done_tick is None:
+            done_tick = k
+        if stop_after_settle and done_tick is not None and k - done_tick >= settle_ticks:
+            break
+    wall = time.perf_counter() - wall0
+    n = trace.n
+    est = plant.estimate()
+    at_rest = bool(np.linalg.norm(est.v_world_com[:2]) < REST_SPEED)
+    zeta = math.sqrt(9.8 / max(est.p_world_com[2] - min(est.p_world_foot[s][2] for s in Side), 1e-6))
+    cp = est.p_world_com[:2] + est.v_world_com[:2] / zeta
+    final_cp_inside = bool(walker.support_region(est, None).contains(cp))
+    return RunResult(sc, planner_name, seed, trace, walker, wall, {kk: v[:n] for kk, v in stages.items()},
+                     fall, at_rest, final_cp_inside)
+
+
+def _trace_tick(trace: Trace, est, cmd, plant) -> None:
+    p = est.p_world_com
+    trace.put("com", p)
+    trace.put("com_vel", est.v_world_com)
+    trace.put("cp", p[:2] + est.v_world_com[:2] / cmd.zeta)
+    trace.put("zmp_desired", cmd.zmp)
+    trace.put("zmp_actual", plant.zmp_actual)
+    trace.put("com_acc_desired", cmd.com_acc)
+    trace.put("left_foot", est.p_world_foot[Side.LEFT])
+    trace.put("right_foot", est.p_world_foot[Side.RIGHT])
+    if cmd.swing_p_ref is not None:
+        trace.put("swing_ref", cmd.swing_p_ref)
+    if cmd.tractor_point is not None:
+        trace.put("tractor", cmd.tractor_point)
+    trace.put("zeta", cmd.zeta)
+    trace.put("remaining_time", cmd.remaining_time)
+    trace.put("zmp_outside", max(cmd.support.signed_distance(cmd.zmp), 0.0))
+    trace.put("phase", PHASES.index(cmd.phase))
+    trace.put("swing", -1 if cmd.swing_side is None else (0 if cmd.swing_side is Side.LEFT else 1))
+    trace.advance()

@@ -1,0 +1,45 @@
+"""Per-tick signals of a run, kept in preallocated arrays (for the recording, the figures and the summary)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controller.support import Side
+
+PHASES = ("double_support", "single_support", "settle")
+
+# name -> width of the per-tick row
+SIGNALS = {
+    "com": 3, "com_vel": 3, "cp": 2, "zmp_desired": 3, "zmp_actual": 3, "com_acc_desired": 3,
+    "left_foot": 3, "right_foot": 3, "swing_ref": 3, "tractor": 3, "zeta": 1, "remaining_time": 1,
+    "zmp_outside": 1, "phase": 1, "swing": 1,
+}
+
+
+class Trace:
+    """Rows 0 .. n-1 are ticks 0 .. n-1; `extra` holds plant-specific signals (full body: COP per foot...)."""
+
+    def __init__(self, capacity: int, dt: float, extra: dict[str, int] | None = None):
+        self.dt = dt
+        self.n = 0
+        self.widths = dict(SIGNALS, **(extra or {}))
+        self.data = {name: np.full((capacity, w), np.nan) for name, w in self.widths.items()}
+
+    def row(self, name: str) -> np.ndarray:
+        return self.data[name][self.n]
+
+    def put(self, name: str, value) -> None:
+        self.data[name][self.n] = value
+
+    def advance(self) -> None:
+        self.n += 1
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.data[name][: self.n]
+
+    @property
+    def time(self) -> np.ndarray:
+        return np.arange(self.n) * self.dt
+
+    def foot(self, side: Side) -> np.ndarray:
+        return self[f"{side.value}_foot"]
