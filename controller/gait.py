@@ -29,8 +29,11 @@ class Walker:
     """Runs a footstep plan. `tick(k, estimate)` once per control tick k (t = k dt from the plan start)."""
 
     def __init__(self, steps: list[Footstep], params: WalkParams, planner=None, ground=None,
-                 gravity: float = foot_guided.GRAVITY):
+                 gravity: float = foot_guided.GRAVITY, allocator=None):
+        """steps: the footstep plan; or none and an `allocator` (controller.footsteps) that decides each next
+        landing online, from where the feet are when the step starts."""
         self.steps = list(steps)
+        self.allocator = allocator
         self.params = params
         self.planner = planner if planner is not None else FootGuidedPlanner()
         self.ground = ground
@@ -38,7 +41,7 @@ class Walker:
         self.events: list[Event] = []
         self.landings: list[Landing] = []
         self.step_index = 0
-        self.phase = DOUBLE if self.steps else SETTLE
+        self.phase = DOUBLE if (self.steps or allocator is not None) else SETTLE
         self._step_start_tick = 0
         self._landing_tick = self._ticks(params.step_duration)
         self.tractor: VirtualTractor | None = None
@@ -72,7 +75,23 @@ class Walker:
         return foot_guided.zeta_from_height(p_com[2] - ground_height, self.gravity)
 
     # ---- the tick ---------------------------------------------------------------------------------
+    def _allocate(self, k: int, est: Estimate) -> None:
+        """Online allocation: decide the next landing from the measured feet (nothing left: the walk is done)."""
+        if self.allocator is None or self.step_index < len(self.steps):
+            return
+        last = self.steps[-1].side if self.steps else None
+        step = self.allocator.next_step(est.p_world_foot, last)
+        if step is None:
+            self.phase = SETTLE
+            return
+        self.steps.append(step)
+        self._event(k, "footstep", f"next foothold: {step.side.value} at "
+                    f"({step.p_world[0]:.3f}, {step.p_world[1]:.3f}, {step.p_world[2]:.3f}) m",
+                    foot=step.side.value, at=step.p_world.tolist())
+
     def tick(self, k: int, est: Estimate) -> Command:
+        if k == 0:
+            self._allocate(k, est)
         if not self.done and self._landed(k, est):
             self._land(k, est)
         if self.done:
@@ -104,6 +123,7 @@ class Walker:
         self._extension_failed_reported = False
         self._step_start_tick = k
         self._landing_tick = k + self._ticks(self.params.step_duration)
+        self._allocate(k, est)
         self.phase = DOUBLE if not self.done else SETTLE
 
     def _step(self, k: int, est: Estimate) -> Command:

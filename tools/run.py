@@ -63,10 +63,36 @@ def make_planner(name: str, sc: Scenario, params: WalkParams, zeta: float, start
     raise ValueError(f"unknown planner {name!r} (foot_guided, preview)")
 
 
-def max_ticks(sc: Scenario, params: WalkParams, duration: float | None) -> int:
+# Reach of each robot kind for online allocation (walk.goal) [m]; the stance comes from the initial feet.
+STEP_LIMITS = {
+    "point-mass": dict(max_length=0.15, max_rise=0.05, edge_margin=0.005),
+    "talos": dict(max_length=0.30, max_rise=0.12, edge_margin=0.02),
+    "g1": dict(max_length=0.20, max_rise=0.08, edge_margin=0.015),
+}
+
+
+def make_allocator(sc: Scenario, sole, start_feet: dict):
+    """The online footstep allocator for a `walk.goal` scenario, its nominal plan checked now: an unreachable
+    goal is bad input (ScenarioError naming walk.goal)."""
+    from controller.footsteps import FootstepAllocator, FootstepError, StepLimits
+    from tools.scenario import ScenarioError
+
+    stance = float(abs(start_feet[Side.LEFT][1] - start_feet[Side.RIGHT][1]))
+    limits = StepLimits(stance_width=stance, **STEP_LIMITS[sc.robot])
+    allocator = FootstepAllocator(sc.terrain, sole, limits, sc.walk.goal)
+    try:
+        plan = allocator.plan(start_feet)
+    except FootstepError as e:
+        raise ScenarioError(f"{sc.path}: walk.goal: {e} (got {list(sc.walk.goal)!r})") from None
+    return allocator, plan
+
+
+def max_ticks(sc: Scenario, params: WalkParams, duration: float | None, n_planned: int = 0) -> int:
     if duration is not None:
         return int(round(duration / sc.dt))
     n_steps = len(sc.walk.steps) if sc.walk.steps else 0
+    if sc.walk.goal is not None:
+        n_steps = n_planned
     worst = n_steps * (params.step_duration + params.max_extension) + SETTLE_DURATION + 1.0
     return int(math.ceil(worst / sc.dt))
 
@@ -91,10 +117,11 @@ def run_point_mass(sc: Scenario, planner_name: str = "foot_guided", seed: int = 
                            sc.disturbances, seed=seed)
     zeta0 = math.sqrt(9.8 / plant.com_height)
     duration = duration if duration is not None else sc.duration
-    capacity = max_ticks(sc, params, duration)
     start_feet = {Side.LEFT: np.array(ini.left_foot), Side.RIGHT: np.array(ini.right_foot)}
+    allocator, plan = (None, list(sc.walk.steps)) if sc.walk.steps else make_allocator(sc, sc.sole, start_feet)
+    capacity = max_ticks(sc, params, duration, len(plan))
     planner = make_planner(planner_name, sc, params, zeta0, start_feet, capacity)
-    walker = Walker(list(sc.walk.steps), params, planner, ground=sc.terrain)
+    walker = Walker(list(sc.walk.steps or ()), params, planner, ground=sc.terrain, allocator=allocator)
     return _loop(sc, plant, walker, planner_name, seed, capacity, duration is None, progress)
 
 

@@ -3,8 +3,8 @@
 x'' = zeta^2 (x - xZ) + F / m on each horizontal axis, integrated in closed form over each tick with the
 actual ZMP held constant (a push F enters as a ZMP shift of -F / (m zeta^2)). The actual ZMP is the
 commanded one plus the scenario's ZMP disturbances, confined to the support polygon of the feet on the
-ground (no real contact can put it outside). The COM height stays at its initial height over the ground
-under the support feet. Feet are kinematic: the swing foot is set to the tractor's reference each tick and
+ground (no real contact can put it outside). The COM height keeps its initial height over the ground
+under the support feet (critically damped, 0.08 s). Feet are kinematic: the swing foot is set to the tractor's reference each tick and
 put down on the ground when the walker lands it.
 """
 
@@ -16,6 +16,9 @@ import numpy as np
 
 from controller.support import Side, SupportRegion
 from controller.types import Command, Estimate
+
+
+HEIGHT_TIME_CONSTANT = 0.08  # [s]
 
 
 class PointMassPlant:
@@ -75,7 +78,7 @@ class PointMassPlant:
         support = self.support()
         zmp = support.closest_point(command.zmp[:2] + self._zmp_disturbance(t))
         ground = max(p[2] for s, p in self.p_foot.items() if self.contact[s])
-        zeta = math.sqrt(self.gravity / self.com_height)
+        zeta = math.sqrt(self.gravity / (self.p_com[2] - ground))  # eq. 3, over the support ground
         self.force = self._push(t)
         zmp_effective = zmp - self.force[:2] / (self.mass * zeta * zeta)
         c, s = math.cosh(zeta * self.dt), math.sinh(zeta * self.dt)
@@ -84,7 +87,14 @@ class PointMassPlant:
         self.p_com[:2] = zmp_effective + dx * c + v * (s / zeta)
         self.v_com[:2] = dx * (zeta * s) + v * c
         self.a_com[:2] = zeta * zeta * (self.p_com[:2] - zmp_effective)
-        self.p_com[2] = ground + self.com_height
+        # The COM height follows the ground under the support feet, critically damped (time constant
+        # HEIGHT_TIME_CONSTANT), so that zeta changes smoothly on stairs.
+        w = 1.0 / HEIGHT_TIME_CONSTANT
+        e = self.p_com[2] - (ground + self.com_height)
+        e_rate = self.v_com[2]
+        decay = math.exp(-w * self.dt)
+        self.p_com[2] = ground + self.com_height + (e + (e_rate + w * e) * self.dt) * decay
+        self.v_com[2] = (e_rate - w * (e_rate + w * e) * self.dt) * decay
         self.zmp_actual = np.array([zmp[0], zmp[1], ground])
 
     def _move_feet(self, command: Command) -> None:

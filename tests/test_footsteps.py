@@ -1,0 +1,120 @@
+"""Online footstep allocation from a goal and the ground profile; point-mass walks over every terrain kind."""
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings, strategies as st
+
+from controller.footsteps import FootstepAllocator, FootstepError, StepLimits
+from controller.support import Side, SoleShape
+from models.terrain import Block, Terrain
+from tools.cli import main
+from tools.run import run_point_mass
+from tools.scenario import parse
+
+TALOS_SOLE = SoleShape(0.21, 0.13, 0.105)
+TALOS_LIMITS = StepLimits(max_length=0.30, max_rise=0.12, stance_width=0.17, edge_margin=0.02)
+
+
+def _feet(z=0.0, half=0.085):
+    return {Side.LEFT: np.array([0.0, half, z]), Side.RIGHT: np.array([0.0, -half, z])}
+
+
+def _check_plan(terrain, sole, limits, steps, start, goal):
+    feet = {s: p.copy() for s, p in start.items()}
+    last = None
+    for step in steps:
+        x = step.p_world[0]
+        lo, hi = terrain.tread_bounds(x)
+        assert x - sole.heel_to_point >= lo + limits.edge_margin - 1e-9  # the sole fully on one tread
+        assert x + sole.toe_from_point <= hi - limits.edge_margin + 1e-9
+        assert step.p_world[2] == pytest.approx(terrain.height_at(x))
+        pivot = feet[step.side.other]
+        assert x - pivot[0] <= limits.max_length + 1e-9
+        assert abs(step.p_world[2] - pivot[2]) <= limits.max_rise + 1e-9
+        if last is not None:
+            assert step.side is last.other  # alternating
+        feet[step.side] = step.p_world.copy()
+        last = step.side
+    for side in Side:  # feet together at the goal
+        assert feet[side][0] == pytest.approx(goal[0])
+        assert feet[side][1] == pytest.approx(goal[1] + side.lateral_sign * 0.5 * limits.stance_width)
+
+
+@pytest.mark.parametrize("rise", [0.03, -0.03, 0.10])
+def test_stairs_plan_keeps_soles_on_treads_and_both_feet_on_each(rise):
+    count = 5
+    terrain = Terrain("stairs", start=0.5, rise=rise, run=0.30, count=count)
+    start = _feet(terrain.base_height)
+    goal = (2.6, 0.0)
+    steps = FootstepAllocator(terrain, TALOS_SOLE, TALOS_LIMITS, goal).plan(start)
+    _check_plan(terrain, TALOS_SOLE, TALOS_LIMITS, steps, start, goal)
+    heights = sorted({round(float(s.p_world[2]), 6) for s in steps})
+    assert len(heights) == count + 1 or len(heights) == count  # every tread is used
+    for h in heights[1:-1] if rise > 0 else heights[:-1]:
+        on_tread = {s.side for s in steps if round(float(s.p_world[2]), 6) == h}
+        assert on_tread == {Side.LEFT, Side.RIGHT}  # step-to: both feet on each tread
+
+
+@settings(max_examples=40, deadline=None)
+@given(x0=st.floats(0.3, 0.6), width=st.floats(0.26, 0.6), height=st.floats(0.01, 0.1), goal=st.floats(1.3, 2.0))
+def test_blocks_plan_property(x0, width, height, goal):
+    terrain = Terrain("blocks", blocks=(Block(x0, x0 + width, height),))
+    assume(FootstepAllocator(terrain, TALOS_SOLE, TALOS_LIMITS, (0.0, 0.0)).fits(goal))
+    start = _feet()
+    steps = FootstepAllocator(terrain, TALOS_SOLE, TALOS_LIMITS, (goal, 0.0)).plan(start)
+    _check_plan(terrain, TALOS_SOLE, TALOS_LIMITS, steps, start, (goal, 0.0))
+
+
+def test_goal_across_an_edge_is_an_error():
+    terrain = Terrain("blocks", blocks=(Block(0.5, 0.8, 0.05),))
+    with pytest.raises(FootstepError, match="the goal x = 0.850 m leaves no foothold"):
+        FootstepAllocator(terrain, TALOS_SOLE, TALOS_LIMITS, (0.85, 0.0))
+
+
+def test_tread_too_short_for_the_sole_is_an_error():
+    terrain = Terrain("stairs", start=0.5, rise=0.03, run=0.20, count=3)  # 0.20 m treads, 0.21 m sole
+    with pytest.raises(FootstepError, match="no foothold within 0.300 m ahead of the feet at x = 0.375 m"):
+        FootstepAllocator(terrain, TALOS_SOLE, TALOS_LIMITS, (2.0, 0.0)).plan(_feet())
+
+
+def test_online_allocation_uses_the_actual_feet():
+    terrain = Terrain("flat")
+    alloc = FootstepAllocator(terrain, TALOS_SOLE, TALOS_LIMITS, (1.0, 0.0))
+    feet = _feet()
+    first = alloc.next_step(feet, None)
+    feet[Side.LEFT] = first.p_world + np.array([-0.02, 0.0, 0.0])  # landed 2 cm short
+    second = alloc.next_step(feet, Side.LEFT)
+    assert second.p_world[0] == pytest.approx(feet[Side.LEFT][0] + TALOS_LIMITS.max_length)
+    assert alloc.decided == [first, second]
+
+
+def _pm_goal(tmp_path, terrain, goal, z0=0.0, T=0.6):
+    data = {"robot": "point-mass", "initial": {"com": [0.0, 0.0, 0.3 + z0], "left_foot": [0.0, 0.05, z0],
+                                               "right_foot": [0.0, -0.05, z0]},
+            "walk": {"step_duration": T, "goal": goal}, "terrain": terrain}
+    return parse(data, tmp_path / "goal.toml")
+
+
+@pytest.mark.parametrize("terrain,z0", [
+    ({"kind": "stairs", "start": 0.2, "rise": 0.03, "run": 0.1, "count": 3}, 0.0),
+    ({"kind": "stairs", "start": 0.2, "rise": -0.03, "run": 0.1, "count": 3}, 0.09),
+    ({"kind": "blocks", "blocks": [{"x": [0.2, 0.32], "height": 0.03}]}, 0.0),
+    ({"kind": "flat"}, 0.0),
+])
+def test_point_mass_walks_every_terrain_kind_to_the_goal(tmp_path, terrain, z0):
+    r = run_point_mass(_pm_goal(tmp_path, terrain, [0.75, 0.0], z0))
+    assert r.completed
+    for landing in r.walker.landings:
+        assert landing.cp_error < 1e-3 and landing.error < 1e-3
+    assert r.walker.landings[-1].planned[0] == pytest.approx(0.75)
+    assert sum(e.kind == "footstep" for e in r.walker.events) == len(r.walker.landings)
+
+
+def test_unreachable_goal_exits_2(tmp_path, capsys):
+    path = tmp_path / "bad_goal.toml"
+    path.write_text('robot = "point-mass"\n[walk]\nstep_duration = 0.6\ngoal = [1.0, 0.0]\n'
+                    '[terrain]\nkind = "stairs"\nstart = 0.2\nrise = 0.03\nrun = 0.05\ncount = 3\n')
+    assert main(["run", str(path), "--quiet", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (f"footguided: error: {path}: walk.goal: no foothold within 0.150 m ahead of the feet at "
+                   f"x = 0.145 m (treads too short for the sole, or a rise beyond 0.050 m) (got [1.0, 0.0])")
