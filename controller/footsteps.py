@@ -23,7 +23,8 @@ class FootstepError(ValueError):
 
 @dataclass(frozen=True)
 class StepLimits:
-    max_length: float = 0.25  # [m] forward distance from the pivot foot to the landing point
+    nominal_length: float = 0.2  # [m] step length on level ground (pivot foot to landing point, along x)
+    max_length: float = 0.25  # [m] the longest step, taken only to reach the next tread
     max_rise: float = 0.12  # [m] |ground height change| in one step
     stance_width: float = 0.2  # [m] lateral distance between the sole centres
     edge_margin: float = 0.02  # [m] sole edges kept this far from a tread's edges
@@ -97,37 +98,32 @@ class FootstepAllocator:
         return step
 
     def _reach(self, pivot: np.ndarray, mine: np.ndarray, goal_x: float) -> float:
-        """The farthest foothold toward the goal within reach of the pivot, preferring a tread's centre when
-        the next tread is reached; never behind the pivot."""
+        """The next foothold toward the goal, never behind the pivot: the first usable tread beyond the next
+        edge (its centre, or as far as `max_length` reaches into it) when within reach, else the farthest
+        foothold on the pivot's own tread within `nominal_length`."""
         lim = self.limits
         x_pivot = float(pivot[0])
         h_pivot = float(self.terrain.height_at(x_pivot))
-        x_limit = min(x_pivot + lim.max_length, goal_x) if goal_x >= x_pivot else goal_x
-        if x_limit <= x_pivot + 1e-9:
-            if self.fits(goal_x):
-                return goal_x
-            raise FootstepError(f"the goal x = {goal_x:.3f} m leaves no foothold (the sole would cross an edge)")
-        # Candidate footholds: the limit itself, and the far end / centre of every tread before it.
-        candidates = [x_limit]
-        for edge in [e for e in self.terrain.edges_x() if x_pivot < e <= x_limit + 1.0]:
-            for probe in (edge - 1e-6, edge + 1e-6):
-                lo, hi = self._usable_interval(probe)
-                if lo <= hi:
-                    candidates += [lo, hi, 0.5 * (lo + hi)]
-        good = []
-        for x in candidates:
-            if x_pivot - 1e-9 <= x <= x_limit + 1e-9 and x >= float(mine[0]) - 1e-9 and self.fits(x):
-                if abs(float(self.terrain.height_at(x)) - h_pivot) <= lim.max_rise + 1e-12:
-                    good.append(x)
-        if not good:
-            raise FootstepError(f"no foothold within {lim.max_length:.3f} m ahead of the feet at "
-                                f"x = {x_pivot:.3f} m (treads too short for the sole, or a rise beyond "
-                                f"{lim.max_rise:.3f} m)")
-        best = max(good)
-        if abs(float(self.terrain.height_at(best)) - h_pivot) > 1e-9:  # a new tread: aim at its centre
-            lo, hi = self._usable_interval(best)
-            return min(0.5 * (lo + hi), best)
-        return best
+        if goal_x <= x_pivot + 1e-9:
+            return goal_x
+        floor = max(x_pivot, float(mine[0])) - 1e-9
+        x_max = min(x_pivot + lim.max_length, goal_x)
+        for edge in (e for e in self.terrain.edges_x() if x_pivot < e <= x_max):
+            lo, hi = self._usable_interval(edge + 1e-9)
+            if lo > hi:
+                continue  # too short to stand on (a narrow block): step over it
+            if lo > x_max:
+                break
+            x = min(max(0.5 * (lo + hi), lo), hi, x_max)
+            if x >= floor and abs(float(self.terrain.height_at(x)) - h_pivot) <= lim.max_rise + 1e-12:
+                return x
+            break
+        x = min(x_pivot + lim.nominal_length, goal_x, self._usable_interval(x_pivot)[1])
+        if x >= floor and self.fits(x):
+            return x
+        raise FootstepError(f"no foothold within {lim.max_length:.3f} m ahead of the feet at "
+                            f"x = {x_pivot:.3f} m (treads too short for the sole, or a rise beyond "
+                            f"{lim.max_rise:.3f} m)")
 
     def plan(self, feet: dict[Side, np.ndarray], max_steps: int = 200) -> list[Footstep]:
         """The nominal plan: every step, assuming each foot lands where it is asked to (validation, figures)."""

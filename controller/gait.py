@@ -11,6 +11,7 @@ Plant-agnostic: it reads an `Estimate` and returns a `Command` each tick; it nev
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -48,6 +49,8 @@ class Walker:
         self._extension_failed_reported = False
         self.max_zmp_outside_support = 0.0  # [m], of the desired ZMP before any clipping
         self.rest_goal: np.ndarray | None = None
+        self.tick_ns = {"law": 0, "swing": 0}  # wall time of the last tick's law and swing stages [ns]
+        self.swing_ns = 0  # [ns] time spent in the tractor during the last tick (profiling only)
 
     # ---- helpers ----------------------------------------------------------------------------------
     def _ticks(self, duration: float) -> int:
@@ -138,6 +141,7 @@ class Walker:
                           p_pivot[:2], np.asarray(step.p_world, dtype=float)[:2], remaining)
         pivot_sole = self.support_region(est, pivot)
         region = pivot_sole if self.phase == SINGLE else self.support_region(est, None)
+        t_law = time.perf_counter_ns()
         zmp, com_acc = self.planner.desired(ctx)
 
         outside = region.signed_distance(zmp)
@@ -156,15 +160,21 @@ class Walker:
                           zeta, self.phase, region, swing_side=swing,
                           landing_target=np.asarray(step.p_world, dtype=float),
                           remaining_time=(self._landing_tick - k) * p.dt)
+        t_swing = time.perf_counter_ns()
+        self.tick_ns["law"] = t_swing - t_law
+        self.swing_ns = 0
         if self.phase == SINGLE:
+            t0 = time.perf_counter_ns()
             p_ref, v_ref, a_ref = self.tractor.step((self._landing_tick - k) * p.dt, p.dt,
                                                     est.p_world_foot[swing], est.v_world_foot[swing])
             command.swing_p_ref, command.swing_v_ref, command.swing_a_ref = p_ref, v_ref, a_ref
             command.tractor_point = self.tractor.position.copy()
+            self.swing_ns = time.perf_counter_ns() - t0
         else:
             command.swing_p_ref = est.p_world_foot[swing].copy()
             command.swing_v_ref = np.zeros(3)
             command.swing_a_ref = np.zeros(3)
+        self.tick_ns["swing"] = time.perf_counter_ns() - t_swing
         return command
 
     def _extend(self, k, ctx, zmp, com_acc, region, outside):
@@ -194,7 +204,8 @@ class Walker:
     def _lift_off(self, k: int, est: Estimate, swing: Side) -> None:
         p = self.params
         step = self.current_step
-        path = swing_path(est.p_world_foot[swing], step.p_world, self.ground, p.swing_clearance,
+        p_end = np.asarray(step.p_world, dtype=float) - np.array([0.0, 0.0, p.touchdown_depth])
+        path = swing_path(est.p_world_foot[swing], p_end, self.ground, p.swing_clearance,
                           heel=p.sole.heel_to_point, toe=p.sole.toe_from_point)
         self.tractor = VirtualTractor(path, p.tractor_mass, p.tractor_alpha)
         self.tractor.start()
@@ -204,6 +215,7 @@ class Walker:
 
     def _settle(self, k: int, est: Estimate) -> Command:
         """After the last step: drive the capture point to the middle of both soles and hold it (at rest)."""
+        t_law = time.perf_counter_ns()
         region = self.support_region(est, None)
         ground_z = 0.5 * (est.p_world_foot[Side.LEFT][2] + est.p_world_foot[Side.RIGHT][2])
         if self.rest_goal is None:
@@ -214,5 +226,6 @@ class Walker:
         zmp = cp + self.params.settle_rate / zeta * (cp - self.rest_goal)
         zmp = region.closest_point(zmp)
         com_acc = foot_guided.com_acceleration(est.p_world_com[:2], zmp, zeta)
+        self.tick_ns["law"], self.tick_ns["swing"] = time.perf_counter_ns() - t_law, 0
         return Command(np.array([zmp[0], zmp[1], ground_z]), np.array([com_acc[0], com_acc[1], 0.0]), zeta,
                        SETTLE, region)

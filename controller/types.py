@@ -94,3 +94,4 @@ class WalkParams:
     settle_rate: float = 3.0  # [1/s] capture-point convergence rate at rest
     landing_by_contact: bool = False  # full body: touchdown (contact) ends the step, not the clock
     min_swing_duration: float = 0.2  # [s] a lift-off later than T - this delays the landing
+    touchdown_depth: float = 0.0  # [m] the swing path ends this far below the landing point: touch down early

@@ -12,7 +12,7 @@ from tools.run import run_point_mass
 from tools.scenario import parse
 
 TALOS_SOLE = SoleShape(0.21, 0.13, 0.105)
-TALOS_LIMITS = StepLimits(max_length=0.30, max_rise=0.12, stance_width=0.17, edge_margin=0.02)
+TALOS_LIMITS = StepLimits(nominal_length=0.25, max_length=0.30, max_rise=0.12, stance_width=0.17, edge_margin=0.02)
 
 
 def _feet(z=0.0, half=0.085):
@@ -84,7 +84,7 @@ def test_online_allocation_uses_the_actual_feet():
     first = alloc.next_step(feet, None)
     feet[Side.LEFT] = first.p_world + np.array([-0.02, 0.0, 0.0])  # landed 2 cm short
     second = alloc.next_step(feet, Side.LEFT)
-    assert second.p_world[0] == pytest.approx(feet[Side.LEFT][0] + TALOS_LIMITS.max_length)
+    assert second.p_world[0] == pytest.approx(feet[Side.LEFT][0] + TALOS_LIMITS.nominal_length)
     assert alloc.decided == [first, second]
 
 

@@ -65,9 +65,9 @@ def make_planner(name: str, sc: Scenario, params: WalkParams, zeta: float, start
 
 # Reach of each robot kind for online allocation (walk.goal) [m]; the stance comes from the initial feet.
 STEP_LIMITS = {
-    "point-mass": dict(max_length=0.15, max_rise=0.05, edge_margin=0.005),
-    "talos": dict(max_length=0.30, max_rise=0.12, edge_margin=0.02),
-    "g1": dict(max_length=0.20, max_rise=0.08, edge_margin=0.015),
+    "point-mass": dict(nominal_length=0.15, max_length=0.15, max_rise=0.05, edge_margin=0.005),
+    "talos": dict(nominal_length=0.25, max_length=0.32, max_rise=0.12, edge_margin=0.02),
+    "g1": dict(nominal_length=0.15, max_length=0.25, max_rise=0.08, edge_margin=0.015),
 }
 
 
@@ -127,7 +127,8 @@ def run_point_mass(sc: Scenario, planner_name: str = "foot_guided", seed: int = 
 
 def _loop(sc, plant, walker, planner_name, seed, capacity, stop_after_settle, progress) -> RunResult:
     trace = Trace(capacity, sc.dt)
-    stages = {name: np.zeros(capacity, dtype=np.int64) for name in ("estimate", "controller", "plant", "log", "total")}
+    stages = {name: np.zeros(capacity, dtype=np.int64)
+              for name in ("estimate", "law", "swing", "controller", "plant", "log", "total")}
     settle_ticks = int(round(SETTLE_DURATION / sc.dt))
     done_tick = None
     fall = None
@@ -145,6 +146,7 @@ def _loop(sc, plant, walker, planner_name, seed, capacity, stop_after_settle, pr
         _trace_tick(trace, est, cmd, plant)
         t4 = clock()
         stages["estimate"][k], stages["controller"][k] = t1 - t0, t2 - t1
+        stages["law"][k], stages["swing"][k] = walker.tick_ns["law"], walker.tick_ns["swing"]
         stages["plant"][k], stages["log"][k], stages["total"][k] = t3 - t2, t4 - t3, t4 - t0
         if progress is not None and k % 100 == 0:
             progress(k, capacity)
@@ -157,22 +159,27 @@ def _loop(sc, plant, walker, planner_name, seed, capacity, stop_after_settle, pr
             break
     wall = time.perf_counter() - wall0
     n = trace.n
-    est = plant.estimate()
-    at_rest = bool(np.linalg.norm(est.v_world_com[:2]) < REST_SPEED)
-    zeta = math.sqrt(9.8 / max(est.p_world_com[2] - min(est.p_world_foot[s][2] for s in Side), 1e-6))
-    cp = est.p_world_com[:2] + est.v_world_com[:2] / zeta
-    final_cp_inside = bool(walker.support_region(est, None).contains(cp))
+    at_rest, final_cp_inside = final_state(plant.estimate(), walker)
     return RunResult(sc, planner_name, seed, trace, walker, wall, {kk: v[:n] for kk, v in stages.items()},
                      fall, at_rest, final_cp_inside)
 
 
-def _trace_tick(trace: Trace, est, cmd, plant) -> None:
+def final_state(est, walker: Walker) -> tuple[bool, bool]:
+    """(at rest: COM speed under REST_SPEED, capture point inside the support of both feet) at the end."""
+    at_rest = bool(np.linalg.norm(est.v_world_com[:2]) < REST_SPEED)
+    zeta = math.sqrt(9.8 / max(est.p_world_com[2] - min(est.p_world_foot[s][2] for s in Side), 1e-6))
+    cp = est.p_world_com[:2] + est.v_world_com[:2] / zeta
+    return at_rest, bool(walker.support_region(est, None).contains(cp))
+
+
+def trace_tick(trace: Trace, est, cmd, zmp_actual) -> None:
+    """The signals every plant records (tools.trace.SIGNALS); the caller advances the trace."""
     p = est.p_world_com
     trace.put("com", p)
     trace.put("com_vel", est.v_world_com)
     trace.put("cp", p[:2] + est.v_world_com[:2] / cmd.zeta)
     trace.put("zmp_desired", cmd.zmp)
-    trace.put("zmp_actual", plant.zmp_actual)
+    trace.put("zmp_actual", zmp_actual)
     trace.put("com_acc_desired", cmd.com_acc)
     trace.put("left_foot", est.p_world_foot[Side.LEFT])
     trace.put("right_foot", est.p_world_foot[Side.RIGHT])
@@ -185,4 +192,8 @@ def _trace_tick(trace: Trace, est, cmd, plant) -> None:
     trace.put("zmp_outside", max(cmd.support.signed_distance(cmd.zmp), 0.0))
     trace.put("phase", PHASES.index(cmd.phase))
     trace.put("swing", -1 if cmd.swing_side is None else (0 if cmd.swing_side is Side.LEFT else 1))
+
+
+def _trace_tick(trace: Trace, est, cmd, plant) -> None:
+    trace_tick(trace, est, cmd, plant.zmp_actual)
     trace.advance()
