@@ -15,11 +15,13 @@ import time
 
 import numpy as np
 
-from controller import foot_guided
+from controller import foot_guided, landing
 from controller.planners import FootGuidedPlanner, StepContext
 from controller.support import Side, SupportRegion
 from controller.tractor import VirtualTractor, swing_path
 from controller.types import Command, Estimate, Event, Footstep, Landing, WalkParams
+
+MODIFIED_ZMP_MARGIN = 0.003  # [m] a modified landing aims the ZMP this far inside the support edge
 
 DOUBLE = "double_support"
 SINGLE = "single_support"
@@ -49,6 +51,7 @@ class Walker:
         self._extension_failed_reported = False
         self.max_zmp_outside_support = 0.0  # [m], of the desired ZMP before any clipping
         self.rest_goal: np.ndarray | None = None
+        self._retarget_swing = False
         self.tick_ns = {"law": 0, "swing": 0}  # wall time of the last tick's law and swing stages [ns]
         self.swing_ns = 0  # [ns] time spent in the tractor during the last tick (profiling only)
 
@@ -163,6 +166,8 @@ class Walker:
         t_swing = time.perf_counter_ns()
         self.tick_ns["law"] = t_swing - t_law
         self.swing_ns = 0
+        if self.phase == SINGLE and self._retarget_swing:
+            self._start_tractor(est.p_world_foot[swing])
         if self.phase == SINGLE:
             t0 = time.perf_counter_ns()
             p_ref, v_ref, a_ref = self.tractor.step((self._landing_tick - k) * p.dt, p.dt,
@@ -192,6 +197,8 @@ class Walker:
                             f"no step duration puts the desired ZMP inside the support ({outside * 1e3:.1f} mm out)",
                             outside=outside)
                 self._extension_failed_reported = True
+            if p.modify_landing and self.planner.extends:
+                return self._modify_landing(k, ctx, zmp, com_acc, region, outside)
             return zmp, com_acc, region, outside
         ticks = max(int(math.ceil(T_new / p.dt - 1e-9)), ctx.remaining_ticks)
         self._landing_tick = k + ticks
@@ -201,17 +208,49 @@ class Walker:
                     f"(ZMP was {outside * 1e3:.1f} mm outside)", old_remaining=T, new_remaining=ticks * p.dt)
         return zmp, com_acc, region, max(region.signed_distance(zmp), 0.0)
 
+    def _modify_landing(self, k, ctx, zmp, com_acc, region, outside):
+        """Move the landing point so that the law's ZMP becomes the support point nearest its demand."""
+        p = self.params
+        step = self.current_step
+        edge = region.closest_point(zmp)
+        inward = ctx.p_pivot - edge
+        norm = float(np.linalg.norm(inward))
+        aim = edge + inward * min(MODIFIED_ZMP_MARGIN / norm, 1.0) if norm > 0.0 else edge
+        target = landing.landing_for_zmp(ctx.cp, ctx.zeta, ctx.remaining_ticks, p.dt, ctx.p_pivot, aim)
+        target = landing.reachable_landing(target, ctx.p_pivot, step.side, p.sole, p.max_step_length)
+        if float(np.linalg.norm(target - ctx.p_landing)) < 1e-4:
+            return zmp, com_acc, region, outside
+        z = float(self.ground.height_at(target[0])) if self.ground is not None else float(step.p_world[2])
+        new = Footstep(step.side, np.array([target[0], target[1], z]))
+        self.steps[self.step_index] = new
+        self._event(k, "landing_modified", f"{step.side.value} landing moved from ({step.p_world[0]:.3f}, "
+                    f"{step.p_world[1]:.3f}) to ({target[0]:.3f}, {target[1]:.3f}) m", old=step.p_world.tolist(),
+                    new=new.p_world.tolist())
+        self._extension_failed_reported = False  # a later failure in this step is news again
+        if self.tractor is not None:  # re-aim the swing at the new landing point from where the foot is
+            self._retarget_swing = True
+        ctx.p_landing = target
+        zmp, com_acc = self.planner.desired(ctx)
+        return zmp, com_acc, region, max(region.signed_distance(zmp), 0.0)
+
     def _lift_off(self, k: int, est: Estimate, swing: Side) -> None:
         p = self.params
         step = self.current_step
-        p_end = np.asarray(step.p_world, dtype=float) - np.array([0.0, 0.0, p.touchdown_depth])
-        path = swing_path(est.p_world_foot[swing], p_end, self.ground, p.swing_clearance,
-                          heel=p.sole.heel_to_point, toe=p.sole.toe_from_point)
-        self.tractor = VirtualTractor(path, p.tractor_mass, p.tractor_alpha)
-        self.tractor.start()
+        path = self._start_tractor(est.p_world_foot[swing])
         self.phase = SINGLE
         self._lift_tick = k
         self._event(k, "lift_off", f"{swing.value} foot lifted off", foot=swing.value, path=path.sample(48))
+
+    def _start_tractor(self, p_world_foot: np.ndarray):
+        """A tractor on a new path from the foot's current point to the current step's landing point."""
+        p = self.params
+        p_end = np.asarray(self.current_step.p_world, dtype=float) - np.array([0.0, 0.0, p.touchdown_depth])
+        path = swing_path(p_world_foot, p_end, self.ground, p.swing_clearance,
+                          heel=p.sole.heel_to_point, toe=p.sole.toe_from_point)
+        self.tractor = VirtualTractor(path, p.tractor_mass, p.tractor_alpha)
+        self.tractor.start()
+        self._retarget_swing = False
+        return path
 
     def _settle(self, k: int, est: Estimate) -> Command:
         """After the last step: drive the capture point to the middle of both soles and hold it (at rest)."""

@@ -17,6 +17,8 @@ class Side(enum.Enum):
     LEFT = "left"
     RIGHT = "right"
 
+    __hash__ = object.__hash__  # members are singletons; Enum's Python-level hash costs ~0.3 us a dict lookup
+
     @property
     def other(self) -> "Side":
         return Side.RIGHT if self is Side.LEFT else Side.LEFT

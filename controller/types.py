@@ -94,4 +94,6 @@ class WalkParams:
     settle_rate: float = 3.0  # [1/s] capture-point convergence rate at rest
     landing_by_contact: bool = False  # full body: touchdown (contact) ends the step, not the clock
     min_swing_duration: float = 0.2  # [s] a lift-off later than T - this delays the landing
+    modify_landing: bool = True  # move the landing point when no extension keeps the ZMP inside (pushes)
+    max_step_length: float = 1.0  # [m] reach from the pivot foot for a modified landing point
     touchdown_depth: float = 0.0  # [m] the swing path ends this far below the landing point: touch down early

@@ -57,3 +57,31 @@ def test_push_changes_what_the_controller_does(tmp_path):
     assert np.abs(pushed.trace["zmp_desired"][k] - calm.trace["zmp_desired"][k]).max() > 1e-3
     assert pushed.completed
     assert max(l.cp_error for l in pushed.walker.landings) < 1e-3
+
+
+def _push_scenario(tmp_path, force_y):
+    steps = [{"foot": "left", "at": [0.12, 0.05, 0.0]}, {"foot": "right", "at": [0.24, -0.05, 0.0]},
+             {"foot": "left", "at": [0.36, 0.05, 0.0]}, {"foot": "right", "at": [0.36, -0.05, 0.0]}]
+    push = {"kind": "push", "start": 1.1, "duration": 0.1, "force": [0.0, force_y, 0.0]}
+    return _scenario(tmp_path, 0.8, steps, [push])
+
+
+def test_landing_modification_recovers_a_push_no_extension_can(tmp_path, monkeypatch):
+    # 2 N s sideways on 6 kg at mid single support, toward the swing foot's side.
+    r = run_point_mass(_push_scenario(tmp_path, -20.0))
+    kinds = [e.kind for e in r.walker.events]
+    assert "extension_failed" in kinds and "landing_modified" in kinds
+    assert r.completed
+    moved = r.walker.landings[1]
+    assert moved.planned[1] < -0.1  # the right foot stepped out to catch the push
+    assert max(l.cp_error for l in r.walker.landings) < 1e-3
+
+    import dataclasses
+
+    import tools.run as run_module
+
+    original = run_module.walk_params
+    monkeypatch.setattr(run_module, "walk_params",
+                        lambda sc, sole: dataclasses.replace(original(sc, sole), modify_landing=False))
+    r = run_point_mass(_push_scenario(tmp_path, -20.0))
+    assert not r.completed and r.fall_reason is not None

@@ -16,7 +16,7 @@ from controller.gait import Walker
 from controller.planners import FootGuidedPlanner, PreviewPlanner, zmp_reference
 from controller.support import Side
 from controller.types import WalkParams
-from tools.scenario import Scenario
+from tools.scenario import MAX_STEP_LENGTH, Scenario
 from tools.trace import PHASES, Trace
 
 # Preview control's ZMP reference shifts to the pivot over this fraction of each step (its double support).
@@ -49,7 +49,8 @@ class RunResult:
 
 def walk_params(sc: Scenario, sole) -> WalkParams:
     return WalkParams(dt=sc.dt, step_duration=sc.walk.step_duration, swing_clearance=sc.walk.swing_clearance,
-                      tractor_mass=sc.walk.tractor_mass, tractor_alpha=sc.walk.tractor_alpha, sole=sole)
+                      tractor_mass=sc.walk.tractor_mass, tractor_alpha=sc.walk.tractor_alpha, sole=sole,
+                      max_step_length=MAX_STEP_LENGTH[sc.robot])
 
 
 def make_planner(name: str, sc: Scenario, params: WalkParams, zeta: float, start_feet: dict, horizon_ticks: int):

@@ -1,0 +1,44 @@
+"""Landing-point modification for pushes the duration extension cannot absorb (the paper's conclusion: "in such
+cases, the desired landing position should be modified").
+
+The foot-guided law (ZOH form of eq. 9) is affine in the landing point, so the landing point that makes the
+desired ZMP equal a chosen feasible ZMP (the support region's point closest to the law's demand) comes in
+closed form. It is then limited to what the leg can reach.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from controller.support import Side, SoleShape
+
+
+def landing_for_zmp(cp, zeta: float, remaining_ticks: int, dt: float, p_pivot, zmp_target) -> np.ndarray:
+    """The landing point [m] (x-y) for which `desired_zmp_zoh` returns `zmp_target`: its inverse in dxS.
+
+    With a = exp(zeta dt), N ticks left, xi = cp - xP:  dxS - xP = a^N (xi - (xZ - xP) (a - a^(1-2N)) / (a + 1)).
+    """
+    a = math.exp(zeta * dt)
+    a_minus_n = a ** (-remaining_ticks)
+    xi = np.asarray(cp, dtype=float) - p_pivot
+    u = np.asarray(zmp_target, dtype=float) - p_pivot
+    return p_pivot + (xi - u * (a - a_minus_n * a_minus_n * a) / (a + 1.0)) / a_minus_n
+
+
+def reachable_landing(p_landing, p_pivot, side: Side, sole: SoleShape, max_step_length: float,
+                      lateral_gap: float = 0.02) -> np.ndarray:
+    """Limit a landing point (x-y) [m] to a disc of `max_step_length` [m] about the pivot and to the stepping
+    foot's own side, its sole at least `lateral_gap` [m] clear of the pivot sole (the legs must not cross)."""
+    p = np.asarray(p_landing, dtype=float).copy()
+    pivot = np.asarray(p_pivot, dtype=float)
+    min_offset = sole.width + lateral_gap
+    offset = side.lateral_sign * (p[1] - pivot[1])
+    if offset < min_offset:
+        p[1] = pivot[1] + side.lateral_sign * min_offset
+    delta = p - pivot
+    dist = float(np.linalg.norm(delta))
+    if dist > max_step_length:
+        p = pivot + delta * (max_step_length / dist)
+    return p
