@@ -196,7 +196,7 @@ def parse(data: dict, path: Path) -> Scenario:
     top.finish()
 
     scenario = Scenario(path, name, robot, dt, duration, initial, sole, walk, terrain, disturbances, notes)
-    _check_footsteps(scenario)
+    check_footsteps(scenario, scenario.sole)  # a full-body run repeats it with its model's sole
     return scenario
 
 
@@ -328,14 +328,14 @@ def _disturbances(path: Path, items, point_mass: bool) -> tuple[Disturbance, ...
     return tuple(out)
 
 
-def _check_footsteps(sc: Scenario) -> None:
-    """Impossible footsteps: too long, off the terrain or across an edge, landing on the other sole."""
+def check_footsteps(sc: Scenario, sole: SoleShape | None, start_feet: dict | None = None) -> None:
+    """Impossible footsteps: off the ground height, across a terrain edge, beyond the robot's reach from the
+    pivot foot, or landing on the other sole. `start_feet` {Side: (3,)} defaults to the scenario's initial
+    feet; a full-body run calls this again with its model's sole and standing feet."""
     if sc.walk.steps is None:
-        if sc.walk.goal is not None and not sc.is_point_mass:
-            return
         return
-    sole = sc.sole if sc.sole is not None else None
-    feet = {Side.LEFT: sc.initial.left_foot, Side.RIGHT: sc.initial.right_foot}
+    feet = dict(start_feet) if start_feet is not None else {Side.LEFT: sc.initial.left_foot,
+                                                            Side.RIGHT: sc.initial.right_foot}
     max_len = MAX_STEP_LENGTH[sc.robot]
     for i, step in enumerate(sc.walk.steps):
         key = f"walk.steps[{i}].at"
