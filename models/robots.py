@@ -18,8 +18,11 @@ Joint values sit at different indices in the two vectors: always go through the 
 
 from __future__ import annotations
 
+import contextlib
 import importlib.metadata
+import os
 import re
+import sys
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,6 +41,20 @@ SOLE_SOLREF = (0.005, 1.0)  # [s], [-]: stiffer than MuJoCo's default 0.02 (feet
 FOOT_BOX_CLEARANCE = 0.005  # [m] bottom of the toe/heel box above the sole plane
 ROBOT_CONTYPE, ROBOT_CONAFFINITY = 2, 1  # robot geoms touch the terrain (contype 1), never each other
 CONTACT_GROUP = 3  # geom group of the contact geometry (hidden by default when the meshes are shown)
+
+
+@contextlib.contextmanager
+def _native_stderr_silenced():
+    """Silence what native code writes to file descriptor 2 (Python's own sys.stderr is untouched)."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
 
 
 def robots_dir() -> Path:
@@ -279,7 +296,8 @@ class RobotModel:
         """A fresh placo.HumanoidRobot (kinematics and inertia only: no visual or collision geometry)."""
         import placo
 
-        return placo.HumanoidRobot(str(self.urdf_path.parent), placo.Flags.ignore_collisions, self._placo_urdf)
+        with _native_stderr_silenced():  # placo warns on stderr about head/trunk frames it does not need
+            return placo.HumanoidRobot(str(self.urdf_path.parent), placo.Flags.ignore_collisions, self._placo_urdf)
 
     # ---- MuJoCo -----------------------------------------------------------------------------------------------
     def _mj_spec_from_urdf(self, meshes: bool):
