@@ -17,6 +17,9 @@ from controller.support import Side, SoleShape
 from controller.types import Footstep
 
 
+BACKWARD_TOLERANCE = 0.005  # [m] a landing may fall this far behind the feet (their measured points drift)
+
+
 class FootstepError(ValueError):
     """No foothold within reach (the message says where)."""
 
@@ -29,7 +32,7 @@ class StepLimits:
     stance_width: float = 0.2  # [m] lateral distance between the sole centres
     edge_margin: float = 0.02  # [m] sole edges kept this far from a tread's edges
     step_to_on_height_change: bool = True  # both feet on a tread after a riser
-    goal_tolerance: float = 1e-3  # [m]
+    goal_tolerance: float = 1e-6  # [m] a foot this close to its goal spot needs no further step
 
 
 class FootstepAllocator:
@@ -63,6 +66,14 @@ class FootstepAllocator:
         m = self.limits.edge_margin
         return lo + m + self.sole.heel_to_point, hi - m - self.sole.toe_from_point
 
+    def _at_goal(self, side: Side, p_foot: np.ndarray) -> bool:
+        """The foot was sent to its goal spot (its last decided landing), or stands within tolerance of it."""
+        spot = np.array([self.goal[0], self._lateral(side)])
+        last = next((st for st in reversed(self.decided) if st.side is side), None)
+        if last is not None and np.allclose(last.p_world[:2], spot, atol=1e-9):
+            return True
+        return float(np.abs(np.asarray(p_foot)[:2] - spot).max()) <= self.limits.goal_tolerance
+
     def _lateral(self, side: Side) -> float:
         return float(self.goal[1] + side.lateral_sign * 0.5 * self.limits.stance_width)
 
@@ -78,14 +89,15 @@ class FootstepAllocator:
         pivot = np.asarray(feet[side.other], dtype=float)
         mine = np.asarray(feet[side], dtype=float)
         goal_x = float(self.goal[0])
-        at_goal = all(abs(feet[s][0] - goal_x) <= lim.goal_tolerance
-                      and abs(feet[s][1] - self._lateral(s)) <= lim.goal_tolerance for s in Side)
-        if at_goal:
+        if all(self._at_goal(s, feet[s]) for s in Side):
             return None
         changed_height = abs(float(self.terrain.height_at(pivot[0])) - float(self.terrain.height_at(mine[0]))) > 1e-6
         lo, hi = self._usable_interval(float(pivot[0]))
         if lim.step_to_on_height_change and changed_height and pivot[0] > mine[0] and lo <= hi:
-            step = self._landing(side, float(np.clip(pivot[0], lo, hi)))  # join the pivot on its tread
+            # Join the pivot on its tread, beside where it was sent (its measured point drifts by millimetres).
+            sent = next((st for st in reversed(self.decided) if st.side is side.other), None)
+            x_join = float(sent.p_world[0]) if sent is not None else float(pivot[0])
+            step = self._landing(side, float(np.clip(x_join, lo, hi)))
         else:
             step = self._landing(side, self._reach(pivot, mine, goal_x))
         moved = float(np.linalg.norm(step.p_world[:2] - mine[:2]))
@@ -106,7 +118,7 @@ class FootstepAllocator:
         h_pivot = float(self.terrain.height_at(x_pivot))
         if goal_x <= x_pivot + 1e-9:
             return goal_x
-        floor = max(x_pivot, float(mine[0])) - 1e-9
+        floor = max(x_pivot, float(mine[0])) - BACKWARD_TOLERANCE
         x_max = min(x_pivot + lim.max_length, goal_x)
         for edge in (e for e in self.terrain.edges_x() if x_pivot < e <= x_max):
             lo, hi = self._usable_interval(edge + 1e-9)

@@ -21,6 +21,8 @@ from controller.support import Side, SupportRegion
 from controller.tractor import VirtualTractor, swing_path
 from controller.types import Command, Estimate, Event, Footstep, Landing, WalkParams
 
+TOUCHDOWN_MIN_PROGRESS = 0.5  # tractor path fraction before which a swing-foot contact is not a touchdown
+TOUCHDOWN_GRACE = 0.2  # [s] a swing foot still in the air this long after T is put down where it is
 MODIFIED_ZMP_MARGIN = 0.003  # [m] a modified landing aims the ZMP this far inside the support edge
 
 DOUBLE = "double_support"
@@ -46,12 +48,14 @@ class Walker:
         self.step_index = 0
         self.phase = DOUBLE if (self.steps or allocator is not None) else SETTLE
         self._step_start_tick = 0
-        self._landing_tick = self._ticks(params.step_duration)
+        self._landing_tick = self._ticks(params.step_duration + params.first_step_extra)
         self.tractor: VirtualTractor | None = None
         self._extension_failed_reported = False
         self.max_zmp_outside_support = 0.0  # [m], of the desired ZMP before any clipping
         self.rest_goal: np.ndarray | None = None
         self._retarget_swing = False
+        self.extension_count = 0  # duration extensions over the run
+        self._step_extension_ticks = 0  # ticks added to the current step by extensions
         self.tick_ns = {"law": 0, "swing": 0}  # wall time of the last tick's law and swing stages [ns]
         self.swing_ns = 0  # [ns] time spent in the tractor during the last tick (profiling only)
 
@@ -110,7 +114,11 @@ class Walker:
         if self.params.landing_by_contact:
             swing = self.current_step.side
             lifted_for = k - self._lift_tick
-            return est.foot_contact[swing] and lifted_for >= self._ticks(0.5 * self.params.min_swing_duration)
+            # A contact early in the swing (a toe scraping the tread it leaves) is not a touchdown.
+            late_in_swing = self.tractor is not None and self.tractor.state.s >= TOUCHDOWN_MIN_PROGRESS
+            touched = (est.foot_contact[swing] and late_in_swing
+                       and lifted_for >= self._ticks(0.5 * self.params.min_swing_duration))
+            return touched or k >= self._landing_tick + self._ticks(TOUCHDOWN_GRACE)
         return k >= self._landing_tick
 
     def _land(self, k: int, est: Estimate) -> None:
@@ -121,9 +129,12 @@ class Walker:
         landing = Landing(step.side, k, (k - self._step_start_tick) * self.params.dt,
                           np.asarray(step.p_world, dtype=float), est.p_world_foot[step.side].copy(), cp)
         self.landings.append(landing)
+        extended = self._step_extension_ticks * self.params.dt
         self._event(k, "landing", f"{step.side.value} foot landed: error {landing.error * 1e3:.2f} mm, "
-                    f"capture-point error {landing.cp_error * 1e3:.2f} mm",
-                    foot=step.side.value, error=landing.error, cp_error=landing.cp_error)
+                    f"capture-point error {landing.cp_error * 1e3:.2f} mm"
+                    + (f", step extended by {extended * 1e3:.0f} ms in all" if extended > 0 else ""),
+                    foot=step.side.value, error=landing.error, cp_error=landing.cp_error, extended=extended)
+        self._step_extension_ticks = 0
         self.step_index += 1
         self.tractor = None
         self._extension_failed_reported = False
@@ -141,7 +152,7 @@ class Walker:
         remaining = max(self._landing_tick - k, 1)
         ctx = StepContext(k, p.dt, zeta, est.p_world_com[:2], est.v_world_com[:2],
                           None if est.a_world_com is None else est.a_world_com[:2],
-                          p_pivot[:2], np.asarray(step.p_world, dtype=float)[:2], remaining)
+                          p_pivot[:2], self._cp_target(step, zeta), remaining)
         pivot_sole = self.support_region(est, pivot)
         region = pivot_sole if self.phase == SINGLE else self.support_region(est, None)
         t_law = time.perf_counter_ns()
@@ -182,6 +193,20 @@ class Walker:
         self.tick_ns["swing"] = time.perf_counter_ns() - t_swing
         return command
 
+    def _cp_target(self, step: Footstep, zeta: float) -> np.ndarray:
+        """The law's capture-point target dxS [m]: the landing point, or with `cp_offset` the capture point a
+        periodic LIPM gait (ZMP on the pivot) starts the next step with: ahead of the landing point by
+        L / (e^(zeta T) - 1) and toward the next landing by W / (e^(zeta T) + 1), (L, W) the next step's x, y
+        from this landing point (walks along x). Without the offset a narrow-soled robot begins every step
+        with the ZMP demand near the outer sole edge."""
+        target = np.asarray(step.p_world, dtype=float)[:2]
+        following = self.step_index + 1
+        if not self.params.cp_offset or following >= len(self.steps):
+            return target
+        rel = np.asarray(self.steps[following].p_world, dtype=float)[:2] - target
+        growth = math.exp(zeta * self.params.step_duration)
+        return target + np.array([rel[0] / (growth - 1.0), rel[1] / (growth + 1.0)])
+
     def _extend(self, k, ctx, zmp, com_acc, region, outside):
         """Sec. II-C: lengthen the remaining time until the desired ZMP lies inside the region."""
         p = self.params
@@ -204,8 +229,11 @@ class Walker:
         self._landing_tick = k + ticks
         ctx.remaining_ticks = ticks
         zmp, com_acc = self.planner.desired(ctx)
-        self._event(k, "extension", f"step extended by {(ticks * p.dt - T) * 1e3:.0f} ms "
-                    f"(ZMP was {outside * 1e3:.1f} mm outside)", old_remaining=T, new_remaining=ticks * p.dt)
+        self.extension_count += 1
+        if self._step_extension_ticks == 0:  # the first of this step: later ones are summed at the landing
+            self._event(k, "extension", f"step extended by {(ticks * p.dt - T) * 1e3:.0f} ms "
+                        f"(ZMP was {outside * 1e3:.1f} mm outside)", old_remaining=T, new_remaining=ticks * p.dt)
+        self._step_extension_ticks += ticks - int(round(T / p.dt))
         return zmp, com_acc, region, max(region.signed_distance(zmp), 0.0)
 
     def _modify_landing(self, k, ctx, zmp, com_acc, region, outside):

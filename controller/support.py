@@ -98,9 +98,9 @@ class SupportRegion:
     def signed_distance(self, p_xy: np.ndarray) -> float:
         """[m] > 0 outside (Euclidean distance to the polygon), <= 0 inside (minus the depth to the nearest edge)."""
         p = np.asarray(p_xy, dtype=float)[:2]
-        slack = self._normals @ p - self._offsets
-        if np.all(slack <= 0.0):
-            return float(slack.max())
+        worst = float((self._normals @ p - self._offsets).max())
+        if worst <= 0.0:
+            return worst
         return float(np.linalg.norm(p - self.closest_point(p)))
 
     def contains(self, p_xy: np.ndarray, margin: float = 0.0) -> bool:

@@ -174,25 +174,28 @@ def final_state(est, walker: Walker) -> tuple[bool, bool]:
 
 
 def trace_tick(trace: Trace, est, cmd, zmp_actual) -> None:
-    """The signals every plant records (tools.trace.SIGNALS); the caller advances the trace."""
-    p = est.p_world_com
-    trace.put("com", p)
-    trace.put("com_vel", est.v_world_com)
-    trace.put("cp", p[:2] + est.v_world_com[:2] / cmd.zeta)
-    trace.put("zmp_desired", cmd.zmp)
-    trace.put("zmp_actual", zmp_actual)
-    trace.put("com_acc_desired", cmd.com_acc)
-    trace.put("left_foot", est.p_world_foot[Side.LEFT])
-    trace.put("right_foot", est.p_world_foot[Side.RIGHT])
+    """The signals every plant records (tools.trace.SIGNALS); the caller advances the trace.
+    Rows are written in place (one dict lookup a signal): this runs every tick of every plant."""
+    d, n = trace.data, trace.n
+    p, v = est.p_world_com, est.v_world_com
+    d["com"][n] = p
+    d["com_vel"][n] = v
+    cp = d["cp"][n]
+    cp[0], cp[1] = p[0] + v[0] / cmd.zeta, p[1] + v[1] / cmd.zeta
+    d["zmp_desired"][n] = cmd.zmp
+    d["zmp_actual"][n] = zmp_actual
+    d["com_acc_desired"][n] = cmd.com_acc
+    d["left_foot"][n] = est.p_world_foot[Side.LEFT]
+    d["right_foot"][n] = est.p_world_foot[Side.RIGHT]
     if cmd.swing_p_ref is not None:
-        trace.put("swing_ref", cmd.swing_p_ref)
+        d["swing_ref"][n] = cmd.swing_p_ref
     if cmd.tractor_point is not None:
-        trace.put("tractor", cmd.tractor_point)
-    trace.put("zeta", cmd.zeta)
-    trace.put("remaining_time", cmd.remaining_time)
-    trace.put("zmp_outside", max(cmd.support.signed_distance(cmd.zmp), 0.0))
-    trace.put("phase", PHASES.index(cmd.phase))
-    trace.put("swing", -1 if cmd.swing_side is None else (0 if cmd.swing_side is Side.LEFT else 1))
+        d["tractor"][n] = cmd.tractor_point
+    d["zeta"][n] = cmd.zeta
+    d["remaining_time"][n] = cmd.remaining_time
+    d["zmp_outside"][n] = max(cmd.support.signed_distance(cmd.zmp), 0.0)
+    d["phase"][n] = PHASES.index(cmd.phase)
+    d["swing"][n] = -1 if cmd.swing_side is None else (0 if cmd.swing_side is Side.LEFT else 1)
 
 
 def _trace_tick(trace: Trace, est, cmd, plant) -> None:

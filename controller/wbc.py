@@ -1,0 +1,288 @@
+"""Whole-body control: the walker's command -> joint targets of position actuators (placo IK + feed-forward).
+
+Per 1 ms tick (`WholeBodyController.update`):
+1. Reference COM. A COM-ZMP model (eqs. 1-2) integrated exactly over the tick, driven by the desired ZMP of
+   the law minus `eps`, the multibody ZMP compensation: eps is a low-pass (time constant
+   `zmp_compensation_time`) of (COP of the reference's inverse-dynamics wrench - the model's input ZMP), so
+   that the whole-body reference, swing leg and all, puts its multibody ZMP on the desired ZMP. The law itself
+   runs on the MEASURED COM relative to the measured support foot (controller.gait): the closed loop is
+   measured state -> law -> reference -> robot. Height: `com_height` over the support ground (the pivot
+   sole, or the mean of both in double support), reached with a first-order lag `com_height_time`.
+2. Feet. A foot on the ground is held where it touched down (its measured pose, levelled). The swing foot
+   follows a reference state integrated from the tractor's traction f_VT (eq. 32: the foot acceleration,
+   computed by the tractor on the measured foot), so the reference leads the measurement as position
+   control needs.
+3. One placo KinematicsSolver step: support feet hard, swing foot, COM, trunk upright, posture (soft).
+4. dq = (q_k - q_{k-1}) / dt, ddq by finite difference (low-passed), feed-forward torques of (q, dq, ddq)
+   (controller.feedforward), actuator targets  ctrl = q + (kv / kp) dq + tau_ff / kp.
+
+Frames: world; the IK's world is anchored on the measured feet at every touchdown.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from controller.feedforward import FeedForward, InverseDynamicsFeedForward
+from controller.support import Side
+from controller.types import Command, Estimate
+
+SINGLE = "single_support"
+
+
+@dataclass(frozen=True)
+class WbcParams:
+    """Task weights (placo soft tasks) and filter times [s]."""
+
+    com_weight: float = 10.0
+    swing_position_weight: float = 10.0
+    swing_orientation_weight: float = 1.0
+    trunk_weight: float = 1.0
+    posture_weight: float = 1e-3
+    feedforward: str = "inverse_dynamics"  # | "gravity"
+    zmp_compensation_time: float = 0.02  # [s] 0: no multibody ZMP compensation
+    zmp_compensation_hold: float = 0.03  # [s] eps is reset and held at 0 this long after a touchdown or lift-off
+    zmp_compensation_max: float = 0.04  # [m] bound of each component of eps
+    zmp_compensation_reset: bool = True  # eps restarts from 0 at a touchdown or lift-off
+    acceleration_filter_time: float = 0.005  # [s] low-pass of the finite-difference ddq
+    com_height_time: float = 0.2  # [s] time constant of the reference COM height following the support ground
+    # Tried against pushes and the G1's falls, off by default (neither helped, see tools/full_body.PARAMS):
+    com_pull_position: float = 0.0  # [1/s] rate at which the reference COM is pulled toward the measured one
+    com_pull_velocity: float = 0.0  # [1/s] same for its velocity (absorbs a push instead of fighting it)
+    com_reset_at_touchdown: bool = False  # the reference COM state restarts from the measured one at touchdown
+    unload_time: float = 0.0  # [s] at most this long a foot due to swing stays down while it still carries load
+    fixed_joints: str = ""  # regex (re.search) of joints the IK leaves at the standing pose (arms, head)
+    # Stance-ankle compliance: the PD gains of the ankles of the feet on the ground are scaled by this, so that
+    # their torque, hence the centre of pressure under the sole, is mostly the feed-forward's (1: off).
+    stance_ankle_gain: float = 1.0
+    stance_ankle_damping: float = 1.0  # same for their kv
+    ankle_joints: str = ""  # regex with "{side}" (left / right) matching a foot's ankle joints
+
+
+@dataclass
+class JointTargets:
+    ctrl: np.ndarray  # (nu,) [rad] position-actuator targets
+    kp: np.ndarray  # (nu,) [N m/rad] position gains these targets were computed for (stance-ankle compliance)
+    kv: np.ndarray  # (nu,) [N m s/rad]
+    q: np.ndarray  # placo q of the reference
+    dq: np.ndarray  # placo qd [local]
+    ff: FeedForward
+    p_world_com_ref: np.ndarray  # (3,) [m]
+    eps: np.ndarray  # (2,) [m] multibody ZMP compensation
+
+
+def _level(T_world_foot: np.ndarray, ground_z: float | None = None) -> np.ndarray:
+    """The pose flattened on the ground: same position (z = ground_z if given) and yaw, no roll or pitch."""
+    R = T_world_foot[:3, :3]
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    T = np.eye(4)
+    c, s = math.cos(yaw), math.sin(yaw)
+    T[:2, :2] = [[c, -s], [s, c]]
+    T[:3, 3] = T_world_foot[:3, 3]
+    if ground_z is not None:
+        T[2, 3] = ground_z
+    return T
+
+
+class ComReference:
+    """x-y COM state of the COM-ZMP model, integrated exactly with the ZMP held over each tick; fixed z."""
+
+    def __init__(self, p_world_com: np.ndarray):
+        self.p = np.array(p_world_com, dtype=float)  # (3,) [m]
+        self.v = np.zeros(3)  # (3,) [m/s]
+
+    def step(self, zmp_xy: np.ndarray, zeta: float, dt: float) -> None:
+        c, s = math.cosh(zeta * dt), math.sinh(zeta * dt)
+        dx = self.p[:2] - zmp_xy
+        v = self.v[:2].copy()
+        self.p[:2] = zmp_xy + dx * c + v * (s / zeta)
+        self.v[:2] = dx * (zeta * s) + v * c
+
+
+class WholeBodyController:
+    """robot: a models.robots.RobotModel (placo robot, joint maps, gains); q0: placo q of the standing pose;
+    ground: an object with height_at(x) [m]."""
+
+    def __init__(self, robot, q0: np.ndarray, ground, dt: float, params: WbcParams = WbcParams()):
+        import placo
+
+        self.params = params
+        self.dt = dt
+        self.ground = ground
+        self.robot = robot.placo_robot()
+        self.robot.state.q = np.array(q0, dtype=float)
+        self.robot.update_kinematics()
+        self.model = self.robot.model
+        self.q_index = robot.actuator_q_index
+        self.v_index = robot.actuator_v_index
+        self.kv_over_kp = robot.kv / robot.kp
+        self.kp_nominal, self.kv_nominal = np.asarray(robot.kp, float), np.asarray(robot.kv, float)
+        self.ankles = {s: np.array([bool(re.search(params.ankle_joints.format(side=s.value), j))
+                                    for j in robot.joint_names]) if params.ankle_joints else
+                       np.zeros(len(robot.joint_names), bool) for s in Side}
+        self.kp, self.kv = self.kp_nominal.copy(), self.kv_nominal.copy()
+        self.inv_kp = 1.0 / self.kp
+        self.foot_frames = {s: f"{s.value}_foot" for s in Side}
+
+        solver = placo.KinematicsSolver(self.robot)
+        solver.mask_fbase(False)
+        solver.enable_joint_limits(True)
+        solver.enable_velocity_limits(False)
+        if params.fixed_joints:
+            for joint in robot.joint_names:
+                if re.search(params.fixed_joints, joint):
+                    solver.mask_dof(joint)
+        self.solver = solver
+        self.foot_target = {s: _level(self.robot.get_T_world_frame(self.foot_frames[s])) for s in Side}
+        self.foot_task = {}
+        for s in Side:
+            task = solver.add_frame_task(self.foot_frames[s], self.foot_target[s])
+            task.configure(self.foot_frames[s], "hard", 1.0, 1.0)
+            self.foot_task[s] = task
+        self.com = ComReference(self.robot.com_world())
+        self.com_height = float(self.com.p[2] - 0.5 * sum(self.foot_target[s][2, 3] for s in Side))  # [m]
+        self.com_task = solver.add_com_task(self.com.p.copy())
+        self.com_task.configure("com", "soft", params.com_weight)
+        self.trunk_task = solver.add_orientation_task("trunk", np.eye(3))
+        self.trunk_task.configure("trunk", "soft", params.trunk_weight)
+        posture = solver.add_joints_task()
+        posture.set_joints(dict(zip(robot.joint_names, np.asarray(q0)[self.q_index])))
+        posture.configure("posture", "soft", params.posture_weight)
+
+        self.feedforward = InverseDynamicsFeedForward(self.model, self.foot_frames, self.v_index, robot.armature,
+                                                      gravity_only=params.feedforward == "gravity")
+        self.q = self.robot.state.q.copy()
+        self.dq = np.zeros(self.model.nv)
+        self.ddq = np.zeros(self.model.nv)
+        self.eps = np.zeros(2)
+        self._zmp_input = None
+        self.swing: Side | None = None
+        self._p_swing = np.zeros(3)
+        self._v_swing = np.zeros(3)
+        self.ik_ns = 0
+        self._hold_ticks = 0
+        self._unload_ticks: int | None = None
+        self._zero_v = np.zeros(self.model.nv)
+        tf, tc = params.acceleration_filter_time, params.zmp_compensation_time
+        self._acc_alpha = dt / (tf + dt) if tf > 0 else 1.0
+        # static gravity feed-forward has no multibody ZMP to compensate with
+        self._eps_alpha = dt / (tc + dt) if tc > 0 and params.feedforward != "gravity" else 0.0
+        self._height_alpha = dt / (params.com_height_time + dt)
+
+    # ---- feet -----------------------------------------------------------------------------------------
+    def _set_swing(self, swing: Side | None, foot_pose) -> None:
+        """Phase bookkeeping: a foot that stops swinging is held where it touched down (measured, levelled)."""
+        if swing == self.swing:
+            return
+        if self.swing is not None:
+            T = foot_pose(self.swing)
+            self.foot_target[self.swing] = _level(T, float(self.ground.height_at(T[0, 3])))
+            self.foot_task[self.swing].configure(self.foot_frames[self.swing], "hard", 1.0, 1.0)
+        if swing is not None:
+            self._p_swing = self.robot.get_T_world_frame(self.foot_frames[swing])[:3, 3].copy()
+            self._v_swing = np.zeros(3)
+            p = self.params
+            self.foot_task[swing].configure(self.foot_frames[swing], "soft", p.swing_position_weight,
+                                            p.swing_orientation_weight)
+        self.swing = swing
+        self._set_gains()
+        self._hold_ticks = int(round(self.params.zmp_compensation_hold / self.dt))
+        if self.params.zmp_compensation_reset:
+            self.eps[:] = 0.0  # the swing leg's share of the multibody ZMP ends (or starts) here
+
+    def _swing_step(self, a_ref: np.ndarray) -> None:
+        """The swing reference state, integrated from the traction f_VT [m/s^2] over one tick."""
+        dt = self.dt
+        self._p_swing += (self._v_swing + (0.5 * dt) * a_ref) * dt
+        self._v_swing += a_ref * dt
+        T = self.foot_target[self.swing]
+        T[:3, 3] = self._p_swing
+        self.foot_task[self.swing].T_world_frame = T
+
+    # ---- the tick ---------------------------------------------------------------------------------------
+    def update(self, cmd: Command | None, foot_pose, hold: bool = False,
+               est: Estimate | None = None) -> JointTargets:
+        """One tick. cmd: the walker's command (None or hold=True: keep the reference still, e.g. while the
+        robot settles); foot_pose(side) -> measured T_world_foot (4, 4), called when a foot touches down; est: the
+        measured state, for the optional pull of the reference COM toward it (`com_pull_*`)."""
+        t0 = time.perf_counter_ns()
+        dt, p = self.dt, self.params
+        swing = cmd.swing_side if (cmd is not None and cmd.phase == SINGLE) else None
+        if swing is not None and swing != self.swing and est is not None and p.unload_time > 0:
+            if self._unload_ticks is None:
+                self._unload_ticks = int(round(p.unload_time / dt))
+            if est.foot_contact[swing] and self._unload_ticks > 0:
+                self._unload_ticks -= 1
+                swing = None  # the foot stays down (double support) while its load moves to the pivot
+            else:
+                self._unload_ticks = None
+        if swing != self.swing:
+            if self.swing is not None and p.com_reset_at_touchdown and est is not None:
+                self.com.p[:2], self.com.v[:2] = est.p_world_com[:2], est.v_world_com[:2]
+            self._set_swing(swing, foot_pose)
+            for s in Side:
+                self.foot_task[s].T_world_frame = self.foot_target[s]
+        if not hold and cmd is not None:
+            u = cmd.zmp[:2] - self.eps
+            self.com.step(u, cmd.zeta, dt)
+            if est is not None and (p.com_pull_position > 0 or p.com_pull_velocity > 0):
+                self.com.p[:2] += p.com_pull_position * dt * (est.p_world_com[:2] - self.com.p[:2])
+                self.com.v[:2] += p.com_pull_velocity * dt * (est.v_world_com[:2] - self.com.v[:2])
+            self._zmp_input = u
+            ground = self.foot_target[swing.other][2, 3] if swing is not None else \
+                0.5 * (self.foot_target[Side.LEFT][2, 3] + self.foot_target[Side.RIGHT][2, 3])
+            self.com.p[2] += self._height_alpha * (ground + self.com_height - self.com.p[2])
+            if swing is not None:
+                self._swing_step(cmd.swing_a_ref)
+        self.com_task.target_world = self.com.p
+
+        self.solver.solve(True)
+        self.robot.update_kinematics()
+        self.ik_ns = time.perf_counter_ns() - t0  # profiling only
+        q = self.robot.state.q.copy()  # state.q is a view on placo's memory
+        if hold:
+            dq = self._zero_v
+        else:
+            dq = pin.difference(self.model, self.q, q)
+            dq *= 1.0 / dt
+        # ddq: finite difference of dq, low-passed (one-pole, time constant acceleration_filter_time)
+        self.ddq += self._acc_alpha * ((dq - self.dq) * (1.0 / dt) - self.ddq)
+        self.q, self.dq = q, dq
+
+        ff = self.feedforward.compute(q, dq, self.ddq, self._supports(cmd))
+        if self._hold_ticks > 0:
+            self._hold_ticks -= 1
+        elif self._eps_alpha > 0.0 and self._zmp_input is not None and ff.cop[0] == ff.cop[0]:  # not NaN
+            self.eps += self._eps_alpha * (ff.cop[:2] - self._zmp_input - self.eps)
+            np.clip(self.eps, -p.zmp_compensation_max, p.zmp_compensation_max, out=self.eps)
+        ctrl = q[self.q_index] + self.kv_over_kp * dq[self.v_index] + ff.tau * self.inv_kp
+        return JointTargets(ctrl, self.kp, self.kv, q, dq, ff, self.com.p.copy(), self.eps.copy())
+
+    def _set_gains(self) -> None:
+        """Scale the gains of the ankles of the feet on the ground (stance-ankle compliance)."""
+        kp_scale, kv_scale = np.ones(len(self.kp)), np.ones(len(self.kp))
+        for s in Side:
+            if s is not self.swing:
+                kp_scale[self.ankles[s]] = self.params.stance_ankle_gain
+                kv_scale[self.ankles[s]] = self.params.stance_ankle_damping
+        self.kp, self.kv = self.kp_nominal * kp_scale, self.kv_nominal * kv_scale
+        self.kv_over_kp = self.kv / self.kp
+        self.inv_kp = 1.0 / self.kp
+
+    def _supports(self, cmd: Command | None) -> dict:
+        """Load share of each foot on the ground: the desired ZMP's position between the two foot points."""
+        if self.swing is not None:
+            return {self.swing.other: 1.0}
+        pl, pr = self.foot_target[Side.LEFT][:2, 3], self.foot_target[Side.RIGHT][:2, 3]
+        if cmd is None:
+            return {Side.LEFT: 0.5, Side.RIGHT: 0.5}
+        dx, dy = pr[0] - pl[0], pr[1] - pl[1]
+        right = ((cmd.zmp[0] - pl[0]) * dx + (cmd.zmp[1] - pl[1]) * dy) / (dx * dx + dy * dy)
+        right = min(max(right, 0.0), 1.0)
+        return {Side.LEFT: 1.0 - right, Side.RIGHT: right}

@@ -1,0 +1,145 @@
+"""Full-body walks on MuJoCo: TALOS (default suite) and both robots' 10-step walks and pushes (slow suite).
+
+Targets (issue 3): every landing within 1.5 cm of plan, single-support |desired ZMP - measured COP| mean
+<= 1 cm, no toe/heel or shin contact on flat ground, pushes survived at mid single support. The default
+suite runs a 4-step TALOS walk and a push that must topple the robot (fell, exit 1, outputs still written).
+"""
+
+from __future__ import annotations
+
+import json
+import textwrap
+
+import numpy as np
+import pytest
+from rerun.chunk import RrdReader
+
+from tools.cli import main
+from tools.full_body import STAGES
+from tools.run import run_scenario
+from tools.scenario import load
+
+# TALOS, T 1.2 s: step 2 (right foot swinging, left support) is in single support from ~1.19 s to ~2.37 s.
+TALOS_MID_SINGLE_SUPPORT = 1.75  # [s]
+G1_MID_SINGLE_SUPPORT = 1.85  # [s] G1 step 2 (single support ~1.38-2.30 s: first step T + 0.5 s)
+
+
+def _pushed(scenarios_dir, tmp_path, name: str, start: float, force, duration: float):
+    text = (scenarios_dir / f"{name}.toml").read_text()
+    text += textwrap.dedent(f"""
+        [[disturbances]]
+        kind = "push"
+        start = {start}
+        duration = {duration}
+        force = [{force[0]}, {force[1]}, {force[2]}]
+        """)
+    path = tmp_path / f"{name}_push.toml"
+    path.write_text(text)
+    return path
+
+
+def _check_walk(summary: dict, landing_tolerance: float, zmp_mean: float) -> None:
+    assert summary["completed"], summary["fall_reason"]
+    assert summary["steps_landed"] == summary["steps_planned"]
+    errors = [l["error"] for l in summary["landings"]]
+    assert max(errors) < landing_tolerance, errors
+    assert summary["zmp_tracking"]["single_support"]["mean"] <= zmp_mean, summary["zmp_tracking"]
+    assert summary["edge_contacts"] == 0
+
+
+@pytest.fixture(scope="module")
+def talos_smoke(tmp_path_factory, scenarios_dir):
+    out = tmp_path_factory.mktemp("talos_smoke")
+    code = main(["run", str(scenarios_dir / "talos_smoke.toml"), "--out", str(out), "--quiet"])
+    return code, out, json.loads((out / "summary.json").read_text())
+
+
+def test_talos_walks_four_steps(talos_smoke):
+    code, out, summary = talos_smoke
+    assert code == 0
+    _check_walk(summary, landing_tolerance=0.02, zmp_mean=0.02)
+    assert set(summary["tick_us"]) == set(STAGES)
+    assert summary["settle_time"] > 0
+    for phase in ("single_support", "double_support"):
+        assert set(summary["zmp_tracking"][phase]) == {"mean", "p95"}
+
+
+def test_talos_recording_has_the_robot(talos_smoke):
+    _, out, summary = talos_smoke
+    static, rows = set(), {}
+    for c in RrdReader(str(out / "recording.rrd")).store().stream():
+        if c.is_static:
+            static.add(c.entity_path)
+        else:
+            rows[c.entity_path] = rows.get(c.entity_path, 0) + c.num_rows
+    ticks = int(round(summary["sim_time"] / summary["dt"]))
+    assert any(p.startswith("/world/robot/") for p in static)  # meshes
+    assert rows.get("/world/robot/base_link", 0) >= ticks // 25  # link poses, decimated
+    assert rows["/world/zmp/actual"] > 0.9 * ticks
+    assert 0 < rows["/world/contact/left/cop"] <= ticks and 0 < rows["/world/contact/right/force"] <= ticks
+
+
+def test_a_large_push_topples_talos_and_the_outputs_are_written(tmp_path, scenarios_dir):
+    path = _pushed(scenarios_dir, tmp_path, "talos_smoke", TALOS_MID_SINGLE_SUPPORT, (0.0, 1500.0, 0.0), 0.2)
+    out = tmp_path / "out"
+    assert main(["run", str(path), "--out", str(out), "--quiet"]) == 1
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["fell"] and not summary["completed"]
+    assert summary["fall_reason"]
+    assert (out / "recording.rrd").stat().st_size > 100_000
+
+
+def test_a_landing_beyond_reach_is_bad_input(tmp_path, capsys):
+    path = tmp_path / "far.toml"
+    path.write_text('robot = "talos"\n[walk]\nstep_duration = 1.2\n'
+                    'steps = [ { foot = "left", at = [0.6, 0.085, 0.0] } ]\n')
+    assert main(["run", str(path), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"footguided: error: {path}: walk.steps[0].at:") and "beyond the talos limit" in err
+
+
+def test_export_mjcf(tmp_path, scenarios_dir):
+    out = tmp_path / "talos.xml"
+    assert main(["export-mjcf", str(scenarios_dir / "talos_smoke.toml"), "--out", str(out)]) == 0
+    text = out.read_text()
+    assert "<mujoco" in text and "left_sole" in text and "floating_base" in text
+
+
+# ---- slow suite ---------------------------------------------------------------------------------------------
+G1_PUSH = pytest.mark.xfail(strict=True, reason="G1 falls under a 3 N s lateral push at mid single support "
+                             "(walks 10 flat steps undisturbed)")
+G1_ZMP = pytest.mark.xfail(strict=True, reason="G1 single-support ZMP tracking is ~2.8 cm mean, not <= 1 cm")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,zmp_mean", [("talos_flat", 0.01), ("g1_flat", 0.035),
+                                           pytest.param("g1_flat", 0.01, marks=G1_ZMP, id="g1_flat-target")])
+def test_ten_step_flat_walk(name, zmp_mean, scenarios_dir):
+    from tools.summary import summarise
+
+    result = run_scenario(load(scenarios_dir / f"{name}.toml"))
+    summary = summarise(result)
+    _check_walk(summary, landing_tolerance=0.015, zmp_mean=zmp_mean)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,start,force,duration", [
+    ("talos_flat", TALOS_MID_SINGLE_SUPPORT, (0.0, 100.0, 0.0), 0.1),  # 10 N s, both ways
+    ("talos_flat", TALOS_MID_SINGLE_SUPPORT, (0.0, -100.0, 0.0), 0.1),
+    pytest.param("g1_flat", G1_MID_SINGLE_SUPPORT, (0.0, 30.0, 0.0), 0.1, marks=G1_PUSH),  # 3 N s
+])
+def test_lateral_push_at_mid_single_support(name, start, force, duration, tmp_path, scenarios_dir):
+    from tools.summary import summarise
+
+    result = run_scenario(load(_pushed(scenarios_dir, tmp_path, name, start, force, duration)))
+    summary = summarise(result)
+    assert summary["completed"], summary["fall_reason"]
+    assert np.isclose(np.abs(result.trace["push"][:, 1]).sum() * 1e-3, abs(force[1]) * duration, rtol=0.02)
+
+
+def test_same_scenario_same_result(scenarios_dir):
+    sc = load(scenarios_dir / "talos_smoke.toml")
+    a, b = (run_scenario(sc, duration=1.0) for _ in range(2))
+    assert a.trace.n == b.trace.n == 1000
+    for name in a.trace.data:
+        np.testing.assert_array_equal(a.trace[name], b.trace[name], err_msg=name)

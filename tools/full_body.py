@@ -1,0 +1,252 @@
+"""A scenario on a MuJoCo humanoid: the 1 ms loop around the foot-guided walker and the whole-body controller.
+
+The tick, in this fixed order (each stage timed into `stage_ns`):
+    estimation   read the plant (mj_step1: COM, velocities, feet; contact wrenches of the last step)
+    law, swing   walker.tick: step phase, foot-guided law (eq. 9), virtual tractor (eqs. 29-32)
+    ik           reference COM, foot targets, one placo IK step
+    feedforward  inverse dynamics of the reference -> actuator targets
+    physics      actuators + pushes, mj_step2, contact wrenches -> COP
+    log          the trace
+Before scenario time 0 the robot settles on its standing pose for `SETTLE_BEFORE` (not traced, not counted).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controller.gait import Walker
+from controller.support import Side
+from controller.types import WalkParams
+from controller.wbc import WbcParams, WholeBodyController
+from models.robots import load_robot
+from tools.plants.mujoco_plant import MujocoPlant
+from tools.run import SETTLE_DURATION, RunResult, final_state, make_allocator, make_planner, max_ticks, trace_tick
+from tools.scenario import MAX_STEP_LENGTH, Scenario, ScenarioError, check_footsteps
+from tools.trace import PHASES, Trace
+
+SETTLE_BEFORE = 0.8  # [s] standing still before scenario time 0
+BODY_POSE_DECIMATION = 20  # ticks between two recorded link poses (50 Hz)
+STAGES = ("estimation", "law", "swing", "ik", "feedforward", "physics", "log", "total")
+EXTRA_SIGNALS = {"cop_left": 3, "cop_right": 3, "force_left": 3, "force_right": 3, "com_ref": 3,
+                 "zmp_model": 3, "eps": 2, "push": 3}
+
+
+@dataclass(frozen=True)
+class FullBodyParams:
+    """Robot-specific control settings of the full-body loop."""
+
+    wbc: WbcParams = WbcParams()
+    touchdown_depth: float = 0.005  # [m] the swing path ends this far under the landing point
+    min_swing_duration: float = 0.3  # [s]
+    first_step_extra: float = 0.0  # [s] added to the first step's T (narrow soles: the CP reaches the pivot late)
+    # The walker's landing-point modification (step out when no extension helps) is off: on the G1 a 2 mm
+    # excursion of the desired ZMP at lift-off moved the landing 7 cm outward; TALOS takes 10 N s without it.
+    modify_landing: bool = False
+    cp_offset: bool = True  # the law aims at the periodic-gait capture point (controller.gait._cp_target)
+
+
+PARAMS = {
+    # Stance-ankle compliance (controller.wbc): the ankles of the feet on the ground at 0.3 x kp (kv kept).
+    # With stiff ankles the ankle PD fought the whole-body feed-forward (G1: |tau - tau_ff| 4.4 N m rms on the
+    # stance ankle roll = a 1.4 cm COP error), the COP rode the sole edges and the G1 fell at step 2-3; TALOS
+    # fell under a 10 N s push. With 0.3 both walk 10 steps and TALOS takes +-10 N s (0.4: the G1 falls again;
+    # 0.1: TALOS falls under the push).
+    # Multibody ZMP compensation: TALOS's 18 kg swing leg moves the multibody ZMP up to ~10 cm from the
+    # pendulum's; a 10 ms filter tracked best (single-support error 8.3 mm vs 9.8 mm at 40 ms, 22 mm without).
+    "talos": FullBodyParams(WbcParams(fixed_joints=r"^(arm|gripper|head)_", ankle_joints=r"^leg_{side}_[56]_joint",
+                                      stance_ankle_gain=0.3, zmp_compensation_time=0.01,
+                                      zmp_compensation_max=0.1, zmp_compensation_hold=0.0,
+                                      zmp_compensation_reset=False)),
+    # G1 (0.06 m wide soles): from standing the desired ZMP enters the pivot sole only ~0.52 s into the first
+    # step whatever T is (COM-ZMP model), so the first step gets 0.5 s more for a usable swing.
+    "g1": FullBodyParams(WbcParams(fixed_joints=r"_(shoulder|elbow|wrist)_", ankle_joints=r"^{side}_ankle_",
+                                   stance_ankle_gain=0.3), first_step_extra=0.5),
+}
+
+
+@dataclass
+class BodyPoses:
+    """World poses of the robot's bodies every `decimation` ticks (for the recording)."""
+
+    names: list
+    ticks: list = field(default_factory=list)
+    pos: list = field(default_factory=list)  # (nbody, 3) [m] each
+    quat_wxyz: list = field(default_factory=list)  # (nbody, 4) each
+
+
+def run_full_body(sc: Scenario, planner_name: str = "foot_guided", seed: int = 0, duration: float | None = None,
+                  progress=None, viewer: bool = False) -> RunResult:
+    """Run `sc` on its MuJoCo robot; see the module docstring. seed is unused (nothing is random)."""
+    robot = load_robot(sc.robot)
+    cfg = PARAMS[sc.robot]
+    terrain = sc.terrain
+    q0 = robot.standing_placo_q(terrain, sc.initial.left_foot, sc.initial.right_foot)
+    plant = MujocoPlant(robot, terrain, sc.disturbances)
+    plant.reset(robot.mj_qpos_from_placo_q(q0))
+    wbc = WholeBodyController(robot, q0, terrain, sc.dt, cfg.wbc)
+
+    view = _viewer(plant) if viewer else None
+    settle_ticks = int(round(SETTLE_BEFORE / sc.dt))
+    for _ in range(settle_ticks):
+        plant.sense()
+        targets = wbc.update(None, plant.foot_pose, hold=True)
+        plant.actuate(-1, targets.ctrl)
+        plant.step()
+        if view is not None:
+            view.tick()
+
+    params = WalkParams(dt=sc.dt, step_duration=sc.walk.step_duration, swing_clearance=sc.walk.swing_clearance,
+                        tractor_mass=sc.walk.tractor_mass, tractor_alpha=sc.walk.tractor_alpha,
+                        sole=robot.sole_shape, landing_by_contact=True,
+                        min_swing_duration=cfg.min_swing_duration, touchdown_depth=cfg.touchdown_depth,
+                        max_step_length=MAX_STEP_LENGTH[sc.robot], first_step_extra=cfg.first_step_extra,
+                        modify_landing=cfg.modify_landing, cp_offset=cfg.cp_offset)
+    plant.sense()
+    est0 = plant.estimate()
+    duration = duration if duration is not None else sc.duration
+    start_feet = dict(est0.p_world_foot)
+    if sc.walk.steps is not None:
+        check_footsteps(sc, robot.sole_shape, start_feet)  # reach and overlap with the model's soles
+        allocator, plan = None, list(sc.walk.steps)
+    else:
+        allocator, plan = make_allocator(sc, robot.sole_shape, start_feet)
+    capacity = max_ticks(sc, params, duration, len(plan))
+    zeta0 = float(np.sqrt(9.8 / (est0.p_world_com[2] - est0.p_world_foot[Side.LEFT][2])))
+    planner = make_planner(planner_name, sc, params, zeta0, start_feet, capacity)
+    walker = Walker(list(sc.walk.steps or ()), params, planner, ground=terrain, allocator=allocator)
+
+    trace = Trace(capacity, sc.dt, EXTRA_SIGNALS)
+    stages = {name: np.zeros(capacity, dtype=np.int64) for name in STAGES}
+    bodies = BodyPoses([plant.model.body(b).name for b in range(plant.model.nbody)])
+    stop_ticks = int(round(SETTLE_DURATION / sc.dt))
+    done_tick, fall = None, None
+    gains = None
+    clock = time.perf_counter_ns
+    wall0 = time.perf_counter()
+    for k in range(capacity):
+        t0 = clock()
+        if k > 0:
+            plant.sense()
+        est = plant.estimate()
+        t1 = clock()
+        try:
+            cmd = walker.tick(k, est)
+        except ValueError as e:  # the law's preconditions fail on a falling robot (COM below the pivot sole)
+            fall = plant.fell() or f"controller stopped: {e}"
+            break
+        t2 = clock()
+        try:
+            targets = wbc.update(cmd, plant.foot_pose, est=est)
+        except RuntimeError as e:  # placo: the reference asks what the joints cannot do (a fall, usually)
+            fall = f"whole-body IK failed ({e})"
+            break
+        t3 = clock()
+        if targets.kp is not gains:
+            gains = targets.kp
+            plant.set_gains(targets.kp, targets.kv)
+        plant.actuate(k, targets.ctrl)
+        plant.step()
+        t4 = clock()
+        _trace(trace, est, cmd, plant, targets)
+        if k % BODY_POSE_DECIMATION == 0:
+            bodies.ticks.append(k)
+            bodies.pos.append(plant.data.xpos.copy())
+            bodies.quat_wxyz.append(plant.data.xquat.copy())
+        t5 = clock()
+        st = stages
+        st["estimation"][k], st["swing"][k] = t1 - t0, walker.tick_ns["swing"]
+        st["law"][k] = t2 - t1 - walker.tick_ns["swing"]
+        st["ik"][k], st["feedforward"][k] = wbc.ik_ns, t3 - t2 - wbc.ik_ns
+        st["physics"][k], st["log"][k], st["total"][k] = t4 - t3, t5 - t4, t5 - t0
+        if view is not None:
+            view.tick()
+        if progress is not None and k % 100 == 0:
+            progress(k, capacity)
+        fall = plant.fell()
+        if fall is not None:
+            break
+        if walker.done and done_tick is None:
+            done_tick = k
+        if duration is None and done_tick is not None and k - done_tick >= stop_ticks:
+            break
+    wall = time.perf_counter() - wall0
+    if view is not None:
+        view.close()
+    n = trace.n
+    plant.sense()
+    at_rest, final_cp_inside = final_state(plant.estimate(), walker)
+    if fall is not None:
+        walker._event(n - 1, "fall", f"fell: {fall}")
+    extra = {"zmp_tracking": zmp_tracking(trace), "edge_contacts": plant.edge_contacts,
+             "settle_time": SETTLE_BEFORE}
+    result = RunResult(sc, planner_name, seed, trace, walker, wall, {kk: v[:n] for kk, v in stages.items()},
+                       fall, at_rest, final_cp_inside, extra=extra)
+    from tools.full_body_recording import logger
+
+    result.extra_logger = logger(plant.model, bodies)
+    return result
+
+
+def _trace(trace: Trace, est, cmd, plant: MujocoPlant, targets) -> None:
+    trace_tick(trace, est, cmd, plant.zmp_actual)
+    d, n = trace.data, trace.n
+    d["cop_left"][n] = plant.foot_cop[Side.LEFT]
+    d["cop_right"][n] = plant.foot_cop[Side.RIGHT]
+    d["force_left"][n] = plant.foot_force[Side.LEFT]
+    d["force_right"][n] = plant.foot_force[Side.RIGHT]
+    d["com_ref"][n] = targets.p_world_com_ref
+    d["zmp_model"][n] = targets.ff.cop
+    d["eps"][n] = targets.eps
+    d["push"][n] = plant.data.xfrc_applied[plant.base_id, :3]
+    trace.advance()
+
+
+def zmp_tracking(trace: Trace) -> dict:
+    """|desired ZMP - measured COP| in x-y [m] per phase: mean and 95th percentile (ticks with a COP)."""
+    err = np.linalg.norm(trace["zmp_desired"][:, :2] - trace["zmp_actual"][:, :2], axis=1)
+    phase = trace["phase"][:, 0]
+    out = {}
+    for name in ("single_support", "double_support", "settle"):
+        e = err[(phase == PHASES.index(name)) & np.isfinite(err)]
+        out[name] = {"mean": float(f"{e.mean():.4e}"), "p95": float(f"{np.percentile(e, 95):.4e}")} if len(e) \
+            else {"mean": None, "p95": None}
+    return out
+
+
+class _Viewer:
+    """MuJoCo's passive viewer, synced every ~16 ms of simulated time, paced to real time at most."""
+
+    def __init__(self, handle, dt: float):
+        self.handle, self.dt, self.k = handle, dt, 0
+        self.wall0 = time.perf_counter()
+
+    def tick(self) -> None:
+        self.k += 1
+        if self.k % 16 or not self.handle.is_running():
+            return
+        self.handle.sync()
+        ahead = self.k * self.dt - (time.perf_counter() - self.wall0)
+        if ahead > 0:
+            time.sleep(ahead)
+
+    def close(self) -> None:
+        self.handle.close()
+
+
+def _viewer(plant: MujocoPlant):
+    import os
+    import sys
+
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise ScenarioError("--viewer: no display (DISPLAY and WAYLAND_DISPLAY are unset); run headless without it")
+    try:
+        import mujoco.viewer
+
+        handle = mujoco.viewer.launch_passive(plant.model, plant.data)
+    except (Exception, SystemExit) as e:  # pragma: no cover - GLFW failing exits the process
+        raise ScenarioError(f"--viewer: cannot open MuJoCo's viewer ({type(e).__name__}: {e})") from None
+        raise ScenarioError(f"--viewer: cannot open MuJoCo's viewer ({type(e).__name__}: {e})") from None
+    return _Viewer(handle, plant.dt)

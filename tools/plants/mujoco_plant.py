@@ -1,0 +1,210 @@
+"""The MuJoCo humanoid as a plant behind the point mass's interface (measured state in, joint targets out).
+
+One tick is split around the controller so that every measurement is consistent with the state it describes:
+
+    plant.sense()          mj_step1: kinematics, COM, velocities of the current state; `estimate()` reads them
+    plant.actuate(k, ctrl) actuator targets and the scenario's pushes (xfrc_applied on the base) for this tick
+    plant.step()           mj_step2: forces and integration; then mj_rnePostConstraint: the contact wrenches
+                           that acted over the tick (cfrc_ext, ~20 us) -> per-foot and total centre of pressure
+
+Contact wrenches come from `cfrc_ext` of the ankle bodies: [moment about the robot COM, force], world axes;
+their centre of pressure (COP) from `controller.wrench.cop_on_plane` on the sole plane of the feet in contact.
+A foot is in contact while its normal force exceeds `contact_fraction` of the robot's weight.
+
+Falls: the base below `fall_height_fraction` of its standing height, a robot geom that is neither a sole nor
+an edge geom (toe/heel box, shin) touching the terrain, or a non-finite state. Toe/heel box and shin contacts
+are counted as "edge contacts" (episodes), not falls.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from controller.support import Side
+from controller.types import Estimate
+from controller.wrench import cop_on_plane
+from models.robots import FOOT_FRAMES, SOLE_GEOMS, RobotModel, load_robot
+
+CONTACT_FRACTION = 0.08  # [-] of the robot weight: a foot carrying more is in contact
+FALL_HEIGHT_FRACTION = 0.6  # [-] of the standing base height
+FOOT_LATCH_TOLERANCE = 2e-3  # [m] a foot in contact moving less than this reports its touchdown point
+FALL_CHECK_TICKS = 10  # the base height is checked every this many ticks (non-finite state: every tick)
+_NAN3 = np.full(3, np.nan)
+
+
+def export_mjcf(sc, path: Path) -> None:
+    """Write the MuJoCo scene of a full-body scenario (robot with meshes on its terrain) as MJCF XML."""
+    robot = load_robot(sc.robot)
+    spec = robot.mj_spec(sc.terrain, meshes=True)
+    spec.compile()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    Path(path).write_text(spec.to_xml())
+
+
+class MujocoPlant:
+    """A `RobotModel` standing on the scenario terrain in MuJoCo; see the module docstring for the tick."""
+
+    def __init__(self, robot: RobotModel, terrain, disturbances=(), meshes: bool = True,
+                 contact_fraction: float = CONTACT_FRACTION):
+        self.robot = robot
+        self.terrain = terrain
+        self.model = robot.mj_spec(terrain, meshes=meshes).compile()
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self.dt = float(m.opt.timestep)
+        self.base_id = m.body(robot.spec.base_link).id
+        self.site_id = {s: m.site(FOOT_FRAMES[s]).id for s in Side}
+        self.ankle_id = {s: m.body(link).id for s, link in zip(Side, robot.spec.ankle_links)}
+        self.sole_geom = {s: m.geom(SOLE_GEOMS[s]).id for s in Side}
+        self.weight = float(robot.total_mass * -m.opt.gravity[2])  # [N]
+        self.contact_threshold = contact_fraction * self.weight  # [N]
+        robot_geoms = np.flatnonzero((m.geom_bodyid != 0) & ((m.geom_contype != 0) | (m.geom_conaffinity != 0)))
+        names = {g: m.geom(g).name for g in robot_geoms}
+        self.edge_geoms = np.array([g for g, n in names.items() if n.endswith(("_foot_box", "_shin"))], dtype=int)
+        soles = set(self.sole_geom.values())
+        self.other_geoms = np.array([g for g in robot_geoms if g not in soles and g not in set(self.edge_geoms)],
+                                    dtype=int)
+        self.pushes = tuple(d for d in disturbances if d.kind == "push")
+        self.ctrl_q_index = m.jnt_qposadr[m.actuator_trnid[:, 0]]
+        self.nominal_base_height = None  # set by `reset`
+        # Contact measurements of the last step (per foot: force (3,) [N], COP (3,) [m]; total COP).
+        self.foot_force = {s: np.zeros(3) for s in Side}
+        self.foot_cop = {s: np.full(3, np.nan) for s in Side}
+        self.foot_load = {s: 0.0 for s in Side}
+        self.zmp_actual = np.full(3, np.nan)
+        self.edge_contacts = 0  # episodes of toe/heel box or shin contact
+        self._edge_active: set[int] = set()
+        self._foreign_contact: str | None = None
+        self._latched = {s: None for s in Side}
+        self._is_edge = np.zeros(m.ngeom, dtype=bool)
+        self._is_edge[self.edge_geoms] = True
+        self._is_other = np.zeros(m.ngeom, dtype=bool)
+        self._is_other[self.other_geoms] = True
+        self._ticks = 0
+        self._v6 = np.zeros(6)
+
+    # ---- state ------------------------------------------------------------------------------------------
+    def reset(self, qpos: np.ndarray) -> None:
+        """Put the robot at qpos (MuJoCo order) at rest, actuators holding it."""
+        d = self.data
+        mujoco.mj_resetData(self.model, d)
+        d.qpos[:] = qpos
+        d.ctrl[:] = qpos[self.ctrl_q_index]
+        mujoco.mj_forward(self.model, d)
+        self.nominal_base_height = float(d.xpos[self.base_id, 2] - self.terrain.height_at(d.xpos[self.base_id, 0]))
+        self._measure_contacts()
+
+    def sense(self) -> None:
+        """Kinematics and velocities of the current state (mj_step1)."""
+        mujoco.mj_step1(self.model, self.data)
+        mujoco.mj_subtreeVel(self.model, self.data)
+
+    def foot_pose(self, side: Side) -> np.ndarray:
+        """T_world_foot (4, 4) of the foot site [m]."""
+        T = np.empty((4, 4))
+        T[:3, :3] = self.data.site_xmat[self.site_id[side]].reshape(3, 3)
+        T[:3, 3] = self.data.site_xpos[self.site_id[side]]
+        T[3] = (0.0, 0.0, 0.0, 1.0)
+        return T
+
+    def estimate(self) -> Estimate:
+        """The measured state (after `sense`): COM of the base subtree, foot points, contacts, last COP."""
+        d = self.data
+        feet, vel, contact = {}, {}, {}
+        for s in Side:
+            p = d.site_xpos[self.site_id[s]].copy()
+            mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_SITE, self.site_id[s], self._v6, 0)
+            down = self.foot_load[s] > self.contact_threshold
+            latched = self._latched[s]
+            if down and latched is not None and abs(p[0] - latched[0]) < FOOT_LATCH_TOLERANCE \
+                    and abs(p[1] - latched[1]) < FOOT_LATCH_TOLERANCE and abs(p[2] - latched[2]) < FOOT_LATCH_TOLERANCE:
+                p = latched.copy()  # a foot on the ground reports where it came to rest
+            elif down:
+                self._latched[s] = p.copy()
+            else:
+                self._latched[s] = None
+            feet[s], vel[s], contact[s] = p, self._v6[3:].copy(), down
+        return Estimate(d.subtree_com[self.base_id].copy(), d.subtree_linvel[self.base_id].copy(), feet, vel,
+                        contact, p_world_cop=self.zmp_actual.copy())
+
+    # ---- actuation and physics ----------------------------------------------------------------------------
+    def actuate(self, k: int, ctrl: np.ndarray) -> None:
+        """Actuator targets [rad] (actuator order) and the pushes active at t = k dt (scenario time)."""
+        d = self.data
+        d.ctrl[:] = ctrl
+        force = np.zeros(3)
+        t = k * self.dt
+        for push in self.pushes:
+            if push.active(t):
+                force += push.force
+        d.xfrc_applied[self.base_id, :3] = force
+
+    def set_gains(self, kp: np.ndarray, kv: np.ndarray) -> None:
+        """Position-actuator gains [N m/rad], [N m s/rad] (actuator order): force = kp (ctrl - q) - kv qdot."""
+        m = self.model
+        m.actuator_gainprm[:, 0] = kp
+        m.actuator_biasprm[:, 1] = -kp
+        m.actuator_biasprm[:, 2] = -kv
+
+    def push_force(self) -> np.ndarray:
+        return self.data.xfrc_applied[self.base_id, :3].copy()
+
+    def step(self) -> None:
+        """Forces and integration (mj_step2), then the contact wrenches that acted over the tick."""
+        mujoco.mj_step2(self.model, self.data)
+        self._measure_contacts()
+
+    def _measure_contacts(self) -> None:
+        m, d = self.model, self.data
+        mujoco.mj_rnePostConstraint(m, d)
+        c = d.subtree_com[self.base_id]
+        F_total, M_total = np.zeros(3), np.zeros(3)
+        h, n = 0.0, 0
+        for s in Side:
+            wrench = d.cfrc_ext[self.ankle_id[s]]
+            F = wrench[3:].copy()
+            self.foot_force[s] = F
+            self.foot_load[s] = F[2]
+            if F[2] > self.contact_threshold:
+                z = d.site_xpos[self.site_id[s], 2]
+                self.foot_cop[s] = cop_on_plane(c, F, wrench[:3], z)
+                F_total += F
+                M_total += wrench[:3]
+                h += z
+                n += 1
+            else:
+                self.foot_cop[s] = _NAN3
+        self.zmp_actual = cop_on_plane(c, F_total, M_total, h / n) if n else _NAN3
+        self._contact_geoms()
+
+    def _contact_geoms(self) -> None:
+        d = self.data
+        geoms = d.contact.geom[: d.ncon]
+        edge = self._is_edge[geoms]
+        if edge.any() or self._edge_active:
+            active = set(geoms[edge].tolist())
+            self.edge_contacts += len(active - self._edge_active)
+            self._edge_active = active
+        if self._foreign_contact is None and self._is_other[geoms].any():
+            g = int(geoms[self._is_other[geoms]].min())
+            self._foreign_contact = self.model.geom(g).name
+
+    # ---- fall -------------------------------------------------------------------------------------------
+    def fell(self) -> str | None:
+        d = self.data
+        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+            return "non-finite state"
+        if self._foreign_contact is not None:
+            return f"{self._foreign_contact} touched the terrain"
+        self._ticks += 1
+        if self._ticks % FALL_CHECK_TICKS:
+            return None
+        p_base = d.xpos[self.base_id]
+        height = float(p_base[2] - self.terrain.height_at(p_base[0]))
+        if height < FALL_HEIGHT_FRACTION * self.nominal_base_height:
+            return (f"base {height:.3f} m above the ground, below {FALL_HEIGHT_FRACTION:.0%} of its standing "
+                    f"height {self.nominal_base_height:.3f} m")
+        return None
