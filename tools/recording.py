@@ -5,7 +5,8 @@ Per-tick signals go out as columns (`rr.send_columns`, ~2 us a tick) from the ru
 
 Entities: world/terrain (static), world/com, world/capture_point, world/zmp/desired, world/zmp/actual,
 world/feet/{left,right} (sole boxes), world/support (polygon, at phase changes), world/tractor/path (at each
-lift-off), world/tractor/point, world/swing_ref, world/loci/* (whole paths, static), events (text log),
+lift-off), world/tractor/point, world/swing_ref, world/loci/* (whole paths, static), world/plan/footholds (online
+allocation: the footholds decided so far), events (text log),
 plots/{x,y}/* and plots/remaining_time (time series). Plants may add their own entities (`extra_logger`).
 """
 
@@ -162,6 +163,12 @@ def _events(result: RunResult) -> None:
             paths.append(e)
         elif e.kind == "landing":
             paths.append(e)
+    decided = []  # online allocation: the footholds decided so far, shown as they are decided
+    for e in result.walker.events:
+        if e.kind == "footstep":
+            decided.append(e.data["at"])
+            rr.set_time(TIMELINE, duration=e.tick * dt)
+            rr.log("world/plan/footholds", rr.Points3D(decided, colors=[COLORS["support"]], radii=[0.012]))
     for e in paths:  # the tractor's path from each lift-off to its landing
         rr.set_time(TIMELINE, duration=e.tick * dt)
         if e.kind == "landing":
