@@ -163,7 +163,7 @@ class Walker:
             zmp, com_acc, region, outside = self._extend(k, ctx, zmp, com_acc, region, outside)
         self.max_zmp_outside_support = max(self.max_zmp_outside_support, outside)
 
-        if self.phase == DOUBLE and pivot_sole.contains(zmp):
+        if self.phase == DOUBLE and pivot_sole.contains(zmp) and self.planner.may_lift_off(ctx, pivot_sole):
             self._lift_off(k, est, swing)
             region = pivot_sole
         elif self.phase == DOUBLE and self._landing_tick - k <= self._ticks(p.min_swing_duration):

@@ -42,6 +42,10 @@ class FootGuidedPlanner:
         zmp = foot_guided.desired_zmp_zoh(ctx.cp, ctx.zeta, ctx.remaining_ticks, ctx.dt, ctx.p_pivot, ctx.p_landing)
         return zmp, foot_guided.com_acceleration(ctx.p_com, zmp, ctx.zeta)
 
+    def may_lift_off(self, ctx: StepContext, pivot_sole) -> bool:
+        """Lift-off needs only the desired ZMP inside the pivot sole (checked by the walker)."""
+        return True
+
     def zmp_for_time(self, ctx: StepContext, remaining_time: float) -> np.ndarray:
         return foot_guided.zoh_zmp_for_time(ctx.cp, ctx.zeta, remaining_time, ctx.dt, ctx.p_pivot, ctx.p_landing)
 
@@ -89,10 +93,16 @@ class PreviewPlanner:
         return self.reference[idx]
 
     def desired(self, ctx: StepContext) -> tuple[np.ndarray, np.ndarray]:
+        p, v = ctx.p_com, ctx.v_com
         a = ctx.a_com if ctx.a_com is not None else self._last_acc
-        zmp, acc = self.control.step(ctx.p_com, ctx.v_com, a, self.window(ctx.tick))
+        zmp, acc = self.control.step(p, v, a, self.window(ctx.tick))
         self._last_acc = acc
         return zmp, acc
+
+    def may_lift_off(self, ctx: StepContext, pivot_sole) -> bool:
+        """Preview control times the double support in its reference: lift off once the reference is on the
+        pivot sole too (its ZMP gets there early, while the COM has not yet moved)."""
+        return pivot_sole.contains(self.reference[min(ctx.tick, len(self.reference) - 1)])
 
     def zmp_for_time(self, ctx: StepContext, remaining_time: float) -> np.ndarray:  # pragma: no cover
         raise NotImplementedError("preview control follows a timed ZMP reference; it does not extend steps")
