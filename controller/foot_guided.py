@@ -47,18 +47,20 @@ def desired_zmp(p_com, v_com, zeta, remaining_time, p_pivot, p_landing,
     left to landing (floored at `min_remaining_time`); p_pivot [m]: nominal pivot-foot point xP; p_landing [m]:
     desired landing point dxS. Floats or arrays of matching shape (one axis, or x-y).
     """
-    _check_finite(p_com=p_com, v_com=v_com, zeta=zeta, remaining_time=remaining_time,
-                  p_pivot=p_pivot, p_landing=p_landing)
     if not zeta > 0.0:
         raise ValueError(f"zeta must be > 0 1/s, got {zeta!r}")
-    if remaining_time < 0.0:
+    if not remaining_time >= 0.0:
+        _check_finite(remaining_time=remaining_time)
         raise ValueError(f"remaining_time must be >= 0 s, got {remaining_time!r}")
     T = max(remaining_time, min_remaining_time)
-    p_pivot = np.asarray(p_pivot, dtype=float) if not np.isscalar(p_pivot) else p_pivot
     cp_rel = p_com + v_com / zeta - p_pivot  # eq. 10
     landing_rel = p_landing - p_pivot  # eq. 11
     decay = math.exp(-zeta * T)
-    return p_pivot + 2.0 * (cp_rel - decay * landing_rel) / (1.0 - decay * decay)  # eq. 9
+    zmp = p_pivot + 2.0 * (cp_rel - decay * landing_rel) / (1.0 - decay * decay)  # eq. 9
+    if not np.all(np.isfinite(zmp)):  # name the culprit only when something is wrong (keeps the law ~5 us)
+        _check_finite(p_com=p_com, v_com=v_com, zeta=zeta, remaining_time=remaining_time,
+                      p_pivot=p_pivot, p_landing=p_landing)
+    return zmp
 
 
 def com_acceleration(p_com, zmp, zeta):
