@@ -18,7 +18,7 @@ import numpy as np
 from controller import foot_guided, landing
 from controller.planners import FootGuidedPlanner, StepContext
 from controller.support import Side, SupportRegion
-from controller.tractor import VirtualTractor, swing_path
+from controller.tractor import VirtualTractor, clear_swing_path, swing_path
 from controller.types import Command, Estimate, Event, Footstep, Landing, WalkParams
 
 TOUCHDOWN_MIN_PROGRESS = 0.5  # tractor path fraction before which a swing-foot contact is not a touchdown
@@ -178,7 +178,7 @@ class Walker:
         self.tick_ns["law"] = t_swing - t_law
         self.swing_ns = 0
         if self.phase == SINGLE and self._retarget_swing:
-            self._start_tractor(est.p_world_foot[swing])
+            self._start_tractor(est.p_world_foot[swing], k)
         if self.phase == SINGLE:
             t0 = time.perf_counter_ns()
             p_ref, v_ref, a_ref = self.tractor.step((self._landing_tick - k) * p.dt, p.dt,
@@ -264,17 +264,26 @@ class Walker:
     def _lift_off(self, k: int, est: Estimate, swing: Side) -> None:
         p = self.params
         step = self.current_step
-        path = self._start_tractor(est.p_world_foot[swing])
+        path = self._start_tractor(est.p_world_foot[swing], k)
         self.phase = SINGLE
         self._lift_tick = k
         self._event(k, "lift_off", f"{swing.value} foot lifted off", foot=swing.value, path=path.sample(48))
 
-    def _start_tractor(self, p_world_foot: np.ndarray):
-        """A tractor on a new path from the foot's current point to the current step's landing point."""
+    def _start_tractor(self, p_world_foot: np.ndarray, k: int):
+        """A tractor on a new path from the foot's current point to the current step's landing point (tick k)."""
         p = self.params
+        remaining = (self._landing_tick - k) * p.dt
         p_end = np.asarray(self.current_step.p_world, dtype=float) - np.array([0.0, 0.0, p.touchdown_depth])
-        path = swing_path(p_world_foot, p_end, self.ground, p.swing_clearance,
-                          heel=p.sole.heel_to_point, toe=p.sole.toe_from_point)
+        if p.tow_clearance:
+            path, raised = clear_swing_path(p_world_foot, p_end, self.ground, p.swing_clearance, remaining,
+                                            heel=p.sole.heel_to_point, toe=p.sole.toe_from_point,
+                                            mass=p.tractor_mass, alpha=p.tractor_alpha)
+            if raised > 0.0:
+                self._event(k, "swing_raised", f"swing path top raised by {raised * 1e3:.1f} mm "
+                            f"(the towed foot would pass an edge lower than the clearance)", raised=raised)
+        else:
+            path = swing_path(p_world_foot, p_end, self.ground, p.swing_clearance,
+                              heel=p.sole.heel_to_point, toe=p.sole.toe_from_point)
         self.tractor = VirtualTractor(path, p.tractor_mass, p.tractor_alpha)
         self.tractor.start()
         self._retarget_swing = False

@@ -246,3 +246,70 @@ class VirtualTractor:
         p_ref = p_foot + v_foot * dt + 0.5 * f_vt * dt * dt
         v_ref = v_foot + f_vt * dt
         return p_ref, v_ref, f_vt
+
+
+# ---- clearance of the towed foot ----------------------------------------------------------------------------
+# The foot is towed, not placed on the path: early in a swing (T large, gains of eq. 32 ~ 1 / (alpha T)^2) it
+# lags the tractor by up to ~0.1 m and cuts the lift-off corner, so a riser just ahead of the takeoff (step
+# up) or just behind the landing (step down) is passed far lower than the path's clearance (TALOS, blocks:
+# 1.8 mm instead of 40 mm). `tow_clearance` predicts the towed foot and `clear_swing_path` raises the path's
+# top until the predicted foot clears every edge by the clearance.
+
+PREDICTION_DT = 0.01  # [s] step of the towed-foot prediction
+
+
+def predict_tow(path: ArcLengthPath, duration: float, mass: float = 1.0, alpha: float = 2.0 / 3.0,
+                dt: float = PREDICTION_DT) -> np.ndarray:
+    """(n, 3) points [m] of a foot that starts at rest at the path's start and moves exactly as towed
+    (p'' = f_VT, eq. 32) by a tractor driven over `duration` [s] (the remaining time falling at 1 s/s)."""
+    tractor = VirtualTractor(path, mass, alpha)
+    tractor.start()
+    p, v = path.evaluate(0.0)[0].copy(), np.zeros(3)
+    n = max(int(math.ceil(duration / dt)), 1)
+    out = np.empty((n + 1, 3))
+    out[0] = p
+    for i in range(n):
+        p, v, _ = tractor.step(duration - i * dt, dt, p, v)
+        out[i + 1] = p
+    return out
+
+
+def edge_clearance(points: np.ndarray, ground, heel: float, toe: float) -> float:
+    """Smallest height [m] of the sole plane over the higher side of a terrain edge it passes, where the foot
+    could strike it (inf when none): a riser ahead of the foot (ground rising in the direction of travel)
+    over the whole time the sole [x - heel, x + toe] spans it; a riser behind (a step down) only while the
+    foot comes down with its heel still over the upper side (lifting off the upper tread is no strike)."""
+    if ground is None or len(points) < 2:
+        return math.inf
+    x, z = points[:, 0], points[:, 2]
+    forward = 1.0 if points[-1, 0] >= points[0, 0] else -1.0
+    descending = np.concatenate([[False], np.diff(z) < 0.0])
+    gap = math.inf
+    for e in ground.edges_x():
+        over = (x - heel <= e) & (x + toe >= e)
+        if not over.any():
+            continue
+        behind = float(ground.height_at(e - forward * 1e-9))
+        ahead = float(ground.height_at(e + forward * 1e-9))
+        if ahead < behind:
+            over &= descending
+            if not over.any():
+                continue
+        gap = min(gap, float(z[over].min()) - max(ahead, behind))
+    return gap
+
+
+def clear_swing_path(p_takeoff, p_landing, ground, clearance: float, duration: float, heel: float = 0.0,
+                     toe: float = 0.0, mass: float = 1.0, alpha: float = 2.0 / 3.0, iterations: int = 4,
+                     tolerance: float = 1e-3) -> tuple[ArcLengthPath, float]:
+    """`swing_path` with its top raised until the predicted towed foot (`predict_tow` over `duration`)
+    clears every edge by `clearance` (within `tolerance` [m]). Returns (path, the height added [m])."""
+    extra = 0.0
+    path = swing_path(p_takeoff, p_landing, ground, clearance, heel, toe)
+    for _ in range(iterations):
+        gap = edge_clearance(predict_tow(path, duration, mass, alpha), ground, heel, toe)
+        if gap >= clearance - tolerance:
+            break
+        extra += clearance - gap
+        path = swing_path(p_takeoff, p_landing, ground, clearance + extra, heel, toe)
+    return path, extra

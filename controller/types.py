@@ -99,3 +99,6 @@ class WalkParams:
     touchdown_depth: float = 0.0  # [m] the swing path ends this far below the landing point: touch down early
     first_step_extra: float = 0.0  # [s] added to T of the first step (from standing the CP must first reach the pivot)
     cp_offset: bool = False  # aim the law at the periodic-gait capture point toward the next step, not the landing
+    # Raise the swing path's top until the towed foot (predicted at lift-off, eq. 32 lags the tractor) clears
+    # every terrain edge by swing_clearance with the sole's extent (controller.tractor.clear_swing_path).
+    tow_clearance: bool = False

@@ -52,6 +52,10 @@ class WbcParams:
     zmp_compensation_reset: bool = True  # eps restarts from 0 at a touchdown or lift-off
     acceleration_filter_time: float = 0.005  # [s] low-pass of the finite-difference ddq
     com_height_time: float = 0.2  # [s] time constant of the reference COM height following the support ground
+    # Step down: while the current step lands below the support ground, the COM height follows the landing's
+    # ground instead, so the robot lowers itself on the stance leg during the swing and the landing leg does
+    # not arrive stretched (off: the COM stays up to the touchdown and the lower leg must reach down).
+    com_height_lead_down: bool = False
     # Tried against pushes and the G1's falls, off by default (neither helped, see tools/full_body.PARAMS):
     com_pull_position: float = 0.0  # [1/s] rate at which the reference COM is pulled toward the measured one
     com_pull_velocity: float = 0.0  # [1/s] same for its velocity (absorbs a push instead of fighting it)
@@ -237,6 +241,8 @@ class WholeBodyController:
             self._zmp_input = u
             ground = self.foot_target[swing.other][2, 3] if swing is not None else \
                 0.5 * (self.foot_target[Side.LEFT][2, 3] + self.foot_target[Side.RIGHT][2, 3])
+            if p.com_height_lead_down and cmd.landing_target is not None:
+                ground = min(ground, float(cmd.landing_target[2]))
             self.com.p[2] += self._height_alpha * (ground + self.com_height - self.com.p[2])
             if swing is not None:
                 self._swing_step(cmd.swing_a_ref)

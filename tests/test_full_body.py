@@ -106,13 +106,13 @@ def test_export_mjcf(tmp_path, scenarios_dir):
 
 
 # ---- slow suite ---------------------------------------------------------------------------------------------
-G1_PUSH = pytest.mark.xfail(strict=True, reason="G1 falls under a 3 N s lateral push at mid single support "
-                             "(walks 10 flat steps undisturbed)")
-G1_ZMP = pytest.mark.xfail(strict=True, reason="G1 single-support ZMP tracking is ~2.8 cm mean, not <= 1 cm")
+G1_PUSH = pytest.mark.xfail(strict=True, reason="G1 falls under a 3 N s (and 2 N s) lateral push at mid single "
+                             "support; takes 1 N s both ways (the 6 cm sole cannot absorb ~2 cm of CP shift)")
+G1_ZMP = pytest.mark.xfail(strict=True, reason="G1 single-support ZMP tracking is ~1.6 cm mean, not <= 1 cm")
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name,zmp_mean", [("talos_flat", 0.01), ("g1_flat", 0.035),
+@pytest.mark.parametrize("name,zmp_mean", [("talos_flat", 0.01), ("g1_flat", 0.02),
                                            pytest.param("g1_flat", 0.01, marks=G1_ZMP, id="g1_flat-target")])
 def test_ten_step_flat_walk(name, zmp_mean, scenarios_dir):
     from tools.summary import summarise

@@ -99,6 +99,13 @@ def terrain_figure(result: RunResult, path: Path) -> None:
         for side, color in ((Side.LEFT, "tab:purple"), (Side.RIGHT, "tab:cyan")):
             f = tr.foot(side)
             ax_xz.plot(f[:, 0], f[:, 2], color=color, lw=0.9, label=f"{side.value} foot")
+        planned = np.array([l.planned for l in result.walker.landings]).reshape(-1, 3)
+        ax_xz.plot(planned[:, 0], planned[:, 2], "k+", ms=6, label="allocated footholds")
+        # True scale (equal aspect), z from just under the ground to just over the COM: the stairs, the feet
+        # and the COM height are all readable in one panel, as in the paper's Fig. 7.
+        ax_xz.set_xlim(lo, hi)
+        ax_xz.set_ylim(-0.05, float(np.nanmax(tr["com"][:, 2])) + 0.1)
+        ax_xz.set_aspect("equal", adjustable="box")
     ax_xz.set_xlabel("x [m]")
     ax_xz.set_ylabel("z [m]")
     ax_xz.grid(alpha=0.3)

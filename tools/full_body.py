@@ -46,6 +46,7 @@ class FullBodyParams:
     # excursion of the desired ZMP at lift-off moved the landing 7 cm outward; TALOS takes 10 N s without it.
     modify_landing: bool = False
     cp_offset: bool = True  # the law aims at the periodic-gait capture point (controller.gait._cp_target)
+    tow_clearance: bool = False  # raise the swing path until the predicted towed foot clears the edges
 
 
 PARAMS = {
@@ -59,11 +60,17 @@ PARAMS = {
     "talos": FullBodyParams(WbcParams(fixed_joints=r"^(arm|gripper|head)_", ankle_joints=r"^leg_{side}_[56]_joint",
                                       stance_ankle_gain=0.3, zmp_compensation_time=0.01,
                                       zmp_compensation_max=0.1, zmp_compensation_hold=0.0,
-                                      zmp_compensation_reset=False)),
+                                      zmp_compensation_reset=False, com_height_lead_down=True)),
     # G1 (0.06 m wide soles): from standing the desired ZMP enters the pivot sole only ~0.52 s into the first
     # step whatever T is (COM-ZMP model), so the first step gets 0.5 s more for a usable swing.
+    # ZMP compensation bound 0.1 m (default 0.04): the swing leg's multibody ZMP shift reaches ~8 cm before
+    # touchdown; clipped at 4 cm the reference's own COP ran off the desired one (SS error 27.9 -> 17.2 mm).
+    # A weak pull (5 /s) of the reference COM state toward the measurement: the stance-ankle PD saw up to
+    # 13 mrad of reference-vs-measured ankle error (~10 N m, ~3 cm of COP) as the open-loop reference drifted
+    # from the robot; 5 /s: 16.4 mm; 30 /s falls at step 2 (measured COM noise enters the IK through stiff joints).
     "g1": FullBodyParams(WbcParams(fixed_joints=r"_(shoulder|elbow|wrist)_", ankle_joints=r"^{side}_ankle_",
-                                   stance_ankle_gain=0.3), first_step_extra=0.5),
+                                   stance_ankle_gain=0.3, zmp_compensation_max=0.1,
+                                   com_pull_position=5.0, com_pull_velocity=5.0), first_step_extra=0.5),
 }
 
 
@@ -103,7 +110,8 @@ def run_full_body(sc: Scenario, planner_name: str = "foot_guided", seed: int = 0
                         sole=robot.sole_shape, landing_by_contact=True,
                         min_swing_duration=cfg.min_swing_duration, touchdown_depth=cfg.touchdown_depth,
                         max_step_length=MAX_STEP_LENGTH[sc.robot], first_step_extra=cfg.first_step_extra,
-                        modify_landing=cfg.modify_landing, cp_offset=cfg.cp_offset)
+                        modify_landing=cfg.modify_landing, cp_offset=cfg.cp_offset,
+                        tow_clearance=cfg.tow_clearance)
     plant.sense()
     est0 = plant.estimate()
     duration = duration if duration is not None else sc.duration
