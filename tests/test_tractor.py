@@ -97,3 +97,10 @@ def test_path_clears_the_ground_by_h(terrain, x_land, y0, dy, h):
         if ground >= z_h - 1e-9 and x0 + 0.01 < p[0] < x_land - 0.01 and p[2] < ground + h - 1e-6:
             # near the landing tread's own height, the descent onto it is allowed
             assert abs(ground - p6[2]) < 1e-9 or abs(ground - p0[2]) < 1e-9
+
+
+def test_vectorised_sampling_equals_pointwise_evaluation():
+    rng = np.random.default_rng(1)
+    curve = NurbsCurve(rng.normal(size=(7, 3)), np.array([1.0, 3.0, 1.0, 0.7, 1.0, 3.0, 1.0]))
+    pointwise = np.array([curve.evaluate(s)[0] for s in np.linspace(0.0, 1.0, 101)])
+    assert np.allclose(curve.sample(101), pointwise, atol=1e-12)
