@@ -92,9 +92,12 @@ def desired_zmp_zoh(cp, zeta, remaining_ticks: int, dt: float, p_pivot, p_landin
 
 def zoh_zmp_for_time(cp, zeta, remaining_time: float, dt: float, p_pivot, p_landing):
     """`desired_zmp_zoh` for a remaining time [s] that need not be a whole number of ticks (used when
-    searching extensions: the horizon is continuous there, N = T/dt)."""
+    searching extensions: the horizon is continuous there, N = T/dt). remaining_time may be an array (n,):
+    the result is then (n, 2), one row per time."""
     a = math.exp(zeta * dt)
-    a_minus_n = math.exp(-zeta * remaining_time)
+    a_minus_n = np.exp(-zeta * np.asarray(remaining_time, dtype=float))
+    if a_minus_n.ndim:  # many horizons at once: one row per remaining time
+        a_minus_n = a_minus_n.reshape(-1, 1)
     return p_pivot + (a + 1.0) * (cp - p_pivot - a_minus_n * (p_landing - p_pivot)) / (a - a_minus_n ** 2 * a)
 
 
@@ -108,18 +111,21 @@ def extended_duration(zmp_of_time, region, remaining_time: float, max_extension:
     """
     if region.contains(zmp_of_time(remaining_time), margin):
         return remaining_time
-    previous = remaining_time
     n = int(math.ceil(max_extension / scan_step))
-    for i in range(1, n + 1):
-        T = remaining_time + i * scan_step
-        if region.contains(zmp_of_time(T), margin):
-            lo, hi = previous, T
-            while hi - lo > tolerance:
-                mid = 0.5 * (lo + hi)
-                if region.contains(zmp_of_time(mid), margin):
-                    hi = mid
-                else:
-                    lo = mid
-            return hi
-        previous = T
-    return None
+    times = remaining_time + scan_step * np.arange(1, n + 1)
+    try:  # one vectorised scan when zmp_of_time takes an array of times
+        inside = region.contains_many(np.atleast_2d(zmp_of_time(times)), margin)
+    except (TypeError, ValueError):
+        inside = np.array([region.contains(zmp_of_time(T), margin) for T in times])
+    hits = np.flatnonzero(inside)
+    if len(hits) == 0:
+        return None
+    i = int(hits[0])
+    lo, hi = (times[i - 1] if i > 0 else remaining_time), float(times[i])
+    while hi - lo > tolerance:
+        mid = 0.5 * (lo + hi)
+        if region.contains(zmp_of_time(mid), margin):
+            hi = mid
+        else:
+            lo = mid
+    return hi

@@ -108,6 +108,11 @@ class SupportRegion:
         p = np.asarray(p_xy, dtype=float)[:2]
         return bool(np.all(self._normals @ p - self._offsets <= -margin))
 
+    def contains_many(self, points_xy: np.ndarray, margin: float = 0.0) -> np.ndarray:
+        """(n,) bool: which of the (n, 2) points lie inside, at least `margin` [m] from every edge."""
+        pts = np.asarray(points_xy, dtype=float)[:, :2]
+        return np.all(pts @ self._normals.T - self._offsets <= -margin, axis=1)
+
     def closest_point(self, p_xy: np.ndarray) -> np.ndarray:
         """The point of the polygon (boundary included) nearest to p [m]."""
         p = np.asarray(p_xy, dtype=float)[:2]
