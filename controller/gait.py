@@ -57,7 +57,6 @@ class Walker:
         self.extension_count = 0  # duration extensions over the run
         self._step_extension_ticks = 0  # ticks added to the current step by extensions
         self.tick_ns = {"law": 0, "swing": 0}  # wall time of the last tick's law and swing stages [ns]
-        self.swing_ns = 0  # [ns] time spent in the tractor during the last tick (profiling only)
 
     # ---- helpers ----------------------------------------------------------------------------------
     def _ticks(self, duration: float) -> int:
@@ -176,16 +175,13 @@ class Walker:
                           remaining_time=(self._landing_tick - k) * p.dt)
         t_swing = time.perf_counter_ns()
         self.tick_ns["law"] = t_swing - t_law
-        self.swing_ns = 0
         if self.phase == SINGLE and self._retarget_swing:
             self._start_tractor(est.p_world_foot[swing], k)
         if self.phase == SINGLE:
-            t0 = time.perf_counter_ns()
             p_ref, v_ref, a_ref = self.tractor.step((self._landing_tick - k) * p.dt, p.dt,
                                                     est.p_world_foot[swing], est.v_world_foot[swing])
             command.swing_p_ref, command.swing_v_ref, command.swing_a_ref = p_ref, v_ref, a_ref
             command.tractor_point = self.tractor.position.copy()
-            self.swing_ns = time.perf_counter_ns() - t0
         else:
             command.swing_p_ref = est.p_world_foot[swing].copy()
             command.swing_v_ref = np.zeros(3)
