@@ -24,6 +24,7 @@ from controller.types import Command, Estimate, Event, Footstep, Landing, WalkPa
 TOUCHDOWN_MIN_PROGRESS = 0.5  # tractor path fraction before which a swing-foot contact is not a touchdown
 TOUCHDOWN_GRACE = 0.2  # [s] a swing foot still in the air this long after T is put down where it is
 MODIFIED_ZMP_MARGIN = 0.003  # [m] a modified landing aims the ZMP this far inside the support edge
+STEP_UP_MIN = 0.005  # [m] a landing this much higher than the takeoff is a step up (`tow_clearance_up`)
 
 DOUBLE = "double_support"
 SINGLE = "single_support"
@@ -270,7 +271,8 @@ class Walker:
         p = self.params
         remaining = (self._landing_tick - k) * p.dt
         p_end = np.asarray(self.current_step.p_world, dtype=float) - np.array([0.0, 0.0, p.touchdown_depth])
-        if p.tow_clearance:
+        step_up = p_end[2] + p.touchdown_depth > p_world_foot[2] + STEP_UP_MIN
+        if p.tow_clearance or (p.tow_clearance_up and step_up):
             path, raised = clear_swing_path(p_world_foot, p_end, self.ground, p.swing_clearance, remaining,
                                             heel=p.sole.heel_to_point, toe=p.sole.toe_from_point,
                                             mass=p.tractor_mass, alpha=p.tractor_alpha)

@@ -102,3 +102,4 @@ class WalkParams:
     # Raise the swing path's top until the towed foot (predicted at lift-off, eq. 32 lags the tractor) clears
     # every terrain edge by swing_clearance with the sole's extent (controller.tractor.clear_swing_path).
     tow_clearance: bool = False
+    tow_clearance_up: bool = False  # the same, only for steps landing higher than their takeoff (step ups)

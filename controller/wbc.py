@@ -4,7 +4,8 @@ Per 1 ms tick (`WholeBodyController.update`):
 1. Reference COM. A COM-ZMP model (eqs. 1-2) integrated exactly over the tick, driven by the desired ZMP of
    the law minus `eps`, the multibody ZMP compensation: eps is a low-pass (time constant
    `zmp_compensation_time`) of (COP of the reference's inverse-dynamics wrench - the model's input ZMP), so
-   that the whole-body reference, swing leg and all, puts its multibody ZMP on the desired ZMP. The law itself
+   that the whole-body reference, swing leg and all, puts its multibody ZMP on the desired ZMP (with
+   `zmp_compensation_measured` the measured COP takes the reference's COP's place: the robot's own). The law itself
    runs on the MEASURED COM relative to the measured support foot (controller.gait): the closed loop is
    measured state -> law -> reference -> robot. Height: `com_height` over the support ground (the pivot
    sole, or the mean of both in double support), reached with a first-order lag `com_height_time`.
@@ -56,6 +57,10 @@ class WbcParams:
     # ground instead, so the robot lowers itself on the stance leg during the swing and the landing leg does
     # not arrive stretched (off: the COM stays up to the touchdown and the lower leg must reach down).
     com_height_lead_down: bool = False
+    # Step up: while the swing foot is still below the stance sole, the COM height's ground is lowered by this
+    # fraction of the gap (0: off, the COM rises over the stance sole at lift-off; 1: it follows the swing
+    # foot), so the trailing leg, still on the lower tread, is not stretched straight (singular IK).
+    com_height_lead_up: float = 0.0
     # Tried against pushes and the G1's falls, off by default (neither helped, see tools/full_body.PARAMS):
     com_pull_position: float = 0.0  # [1/s] rate at which the reference COM is pulled toward the measured one
     com_pull_velocity: float = 0.0  # [1/s] same for its velocity (absorbs a push instead of fighting it)
@@ -67,6 +72,9 @@ class WbcParams:
     stance_ankle_gain: float = 1.0
     stance_ankle_damping: float = 1.0  # same for their kv
     ankle_joints: str = ""  # regex with "{side}" (left / right) matching a foot's ankle joints
+    # Measured-ZMP compensation, off at 0: eps low-passes (w * measured COP + (1 - w) * the reference's
+    # inverse-dynamics COP) - the model's input, so the reference shifts until the MEASURED COP is on the desired.
+    zmp_compensation_measured: float = 0.0  # w
 
 
 @dataclass
@@ -211,10 +219,12 @@ class WholeBodyController:
 
     # ---- the tick ---------------------------------------------------------------------------------------
     def update(self, cmd: Command | None, foot_pose, hold: bool = False,
-               est: Estimate | None = None) -> JointTargets:
+               est: Estimate | None = None, cop: np.ndarray | None = None) -> JointTargets:
         """One tick. cmd: the walker's command (None or hold=True: keep the reference still, e.g. while the
         robot settles); foot_pose(side) -> measured T_world_foot (4, 4), called when a foot touches down; est: the
-        measured state, for the optional pull of the reference COM toward it (`com_pull_*`)."""
+        measured state, for the optional pull of the reference COM toward it (`com_pull_*`); cop: the measured
+        COP (3,) [m] of the last tick (NaN in the air), for the measured-ZMP compensation
+        (`zmp_compensation_measured`)."""
         t0 = time.perf_counter_ns()
         dt, p = self.dt, self.params
         swing = cmd.swing_side if (cmd is not None and cmd.phase == SINGLE) else None
@@ -243,6 +253,8 @@ class WholeBodyController:
                 0.5 * (self.foot_target[Side.LEFT][2, 3] + self.foot_target[Side.RIGHT][2, 3])
             if p.com_height_lead_down and cmd.landing_target is not None:
                 ground = min(ground, float(cmd.landing_target[2]))
+            if p.com_height_lead_up > 0.0 and swing is not None:
+                ground -= p.com_height_lead_up * max(0.0, ground - float(self._p_swing[2]))
             self.com.p[2] += self._height_alpha * (ground + self.com_height - self.com.p[2])
             if swing is not None:
                 self._swing_step(cmd.swing_a_ref)
@@ -265,7 +277,11 @@ class WholeBodyController:
         if self._hold_ticks > 0:
             self._hold_ticks -= 1
         elif self._eps_alpha > 0.0 and self._zmp_input is not None and ff.cop[0] == ff.cop[0]:  # not NaN
-            self.eps += self._eps_alpha * (ff.cop[:2] - self._zmp_input - self.eps)
+            target = ff.cop[:2]
+            w = p.zmp_compensation_measured
+            if w > 0.0 and cop is not None and cop[0] == cop[0]:  # not NaN
+                target = (1.0 - w) * target + w * cop[:2]
+            self.eps += self._eps_alpha * (target - self._zmp_input - self.eps)
             np.clip(self.eps, -p.zmp_compensation_max, p.zmp_compensation_max, out=self.eps)
         ctrl = q[self.q_index] + self.kv_over_kp * dq[self.v_index] + ff.tau * self.inv_kp
         return JointTargets(ctrl, self.kp, self.kv, q, dq, ff, self.com.p.copy(), self.eps.copy())

@@ -106,14 +106,8 @@ def test_export_mjcf(tmp_path, scenarios_dir):
 
 
 # ---- slow suite ---------------------------------------------------------------------------------------------
-G1_PUSH = pytest.mark.xfail(strict=True, reason="G1 falls under a 3 N s (and 2 N s) lateral push at mid single "
-                             "support; takes 1 N s both ways (the 6 cm sole cannot absorb ~2 cm of CP shift)")
-G1_ZMP = pytest.mark.xfail(strict=True, reason="G1 single-support ZMP tracking is ~1.6 cm mean, not <= 1 cm")
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("name,zmp_mean", [("talos_flat", 0.01), ("g1_flat", 0.02),
-                                           pytest.param("g1_flat", 0.01, marks=G1_ZMP, id="g1_flat-target")])
+@pytest.mark.parametrize("name,zmp_mean", [("talos_flat", 0.01), ("g1_flat", 0.01)])
 def test_ten_step_flat_walk(name, zmp_mean, scenarios_dir):
     from tools.summary import summarise
 
@@ -126,7 +120,8 @@ def test_ten_step_flat_walk(name, zmp_mean, scenarios_dir):
 @pytest.mark.parametrize("name,start,force,duration", [
     ("talos_flat", TALOS_MID_SINGLE_SUPPORT, (0.0, 100.0, 0.0), 0.1),  # 10 N s, both ways
     ("talos_flat", TALOS_MID_SINGLE_SUPPORT, (0.0, -100.0, 0.0), 0.1),
-    pytest.param("g1_flat", G1_MID_SINGLE_SUPPORT, (0.0, 30.0, 0.0), 0.1, marks=G1_PUSH),  # 3 N s
+    ("g1_flat", G1_MID_SINGLE_SUPPORT, (0.0, 30.0, 0.0), 0.1),  # 3 N s, both ways
+    ("g1_flat", G1_MID_SINGLE_SUPPORT, (0.0, -30.0, 0.0), 0.1),
 ])
 def test_lateral_push_at_mid_single_support(name, start, force, duration, tmp_path, scenarios_dir):
     from tools.summary import summarise
@@ -135,6 +130,19 @@ def test_lateral_push_at_mid_single_support(name, start, force, duration, tmp_pa
     summary = summarise(result)
     assert summary["completed"], summary["fall_reason"]
     assert np.isclose(np.abs(result.trace["push"][:, 1]).sum() * 1e-3, abs(force[1]) * duration, rtol=0.02)
+
+
+@pytest.mark.slow
+def test_g1_climbs_five_stairs(scenarios_dir):
+    from tools.summary import summarise
+
+    result = run_scenario(load(scenarios_dir / "g1_stairs_3cm.toml"))
+    summary = summarise(result)
+    assert summary["completed"], summary["fall_reason"]
+    assert summary["steps_landed"] == summary["steps_planned"]
+    assert max(l["error"] for l in summary["landings"]) < 0.015, summary["landings"]
+    assert summary["at_rest"] and summary["final_cp_inside_support"]
+    assert summary["final_com"][0] > 1.9 and summary["final_com"][2] > 0.15 + 0.6  # on the top tread (5 x 3 cm)
 
 
 def test_same_scenario_same_result(scenarios_dir):

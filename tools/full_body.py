@@ -47,6 +47,7 @@ class FullBodyParams:
     modify_landing: bool = False
     cp_offset: bool = True  # the law aims at the periodic-gait capture point (controller.gait._cp_target)
     tow_clearance: bool = False  # raise the swing path until the predicted towed foot clears the edges
+    tow_clearance_up: bool = False  # the same on step ups only
 
 
 PARAMS = {
@@ -57,10 +58,17 @@ PARAMS = {
     # 0.1: TALOS falls under the push).
     # Multibody ZMP compensation: TALOS's 18 kg swing leg moves the multibody ZMP up to ~10 cm from the
     # pendulum's; a 10 ms filter tracked best (single-support error 8.3 mm vs 9.8 mm at 40 ms, 22 mm without).
+    # COM height lead on step ups (1.0: the COM's ground follows the trailing swing foot until it is above the
+    # stance sole): without it the COM rose over the higher tread at lift-off while the trailing foot was still
+    # on the lower one, that leg went straight (knee 0.9 -> 0.23 rad), the IK solution oscillated tick to tick
+    # and every joint saturated: 5 x 0.05 m fell at step 6 (0.08 / 0.10 / 0.12 m at steps 4-5); with it all
+    # complete (0.5: 0.10 m falls). tow_clearance_up stays off: it removed the 2-3 riser strikes at 0.10-0.12 m
+    # but blocks.toml then fell at its 0.05 m step down (as with tow_clearance).
     "talos": FullBodyParams(WbcParams(fixed_joints=r"^(arm|gripper|head)_", ankle_joints=r"^leg_{side}_[56]_joint",
                                       stance_ankle_gain=0.3, zmp_compensation_time=0.01,
                                       zmp_compensation_max=0.1, zmp_compensation_hold=0.0,
-                                      zmp_compensation_reset=False, com_height_lead_down=True)),
+                                      zmp_compensation_reset=False, com_height_lead_down=True,
+                                      com_height_lead_up=1.0)),
     # G1 (0.06 m wide soles): from standing the desired ZMP enters the pivot sole only ~0.52 s into the first
     # step whatever T is (COM-ZMP model), so the first step gets 0.5 s more for a usable swing.
     # ZMP compensation bound 0.1 m (default 0.04): the swing leg's multibody ZMP shift reaches ~8 cm before
@@ -68,9 +76,16 @@ PARAMS = {
     # A weak pull (5 /s) of the reference COM state toward the measurement: the stance-ankle PD saw up to
     # 13 mrad of reference-vs-measured ankle error (~10 N m, ~3 cm of COP) as the open-loop reference drifted
     # from the robot; 5 /s: 16.4 mm; 30 /s falls at step 2 (measured COM noise enters the IK through stiff joints).
+    # Measured-ZMP compensation (eps from the MEASURED COP, 10 ms): the reference's model input moves until the
+    # measured COP is on the desired ZMP; single support 16.4 -> 6.6 mm mean (p95 45 -> 30 mm), double support
+    # 11.2 -> 7.4, settle 46 -> 8 mm; survives +-3 N s lateral pushes at mid single support (fell at 2 N s).
+    # Blend weight 0.3 / 0.6 / 1: 13.2 / 11.2 / 8.5 mm at 20 ms; 5 ms: 5.3 mm; 40 ms: 11.7 mm. Tried and dropped:
+    # stance-ankle admittance (ankle pitch/roll targets integrating desired - measured COP, leak 0.05-0.5 s):
+    # fell at step 2-5 in all 8 variants (the ankle rotates the stiff body and the law's ZMP follows the COM).
     "g1": FullBodyParams(WbcParams(fixed_joints=r"_(shoulder|elbow|wrist)_", ankle_joints=r"^{side}_ankle_",
                                    stance_ankle_gain=0.3, zmp_compensation_max=0.1,
-                                   com_pull_position=5.0, com_pull_velocity=5.0), first_step_extra=0.5),
+                                   com_pull_position=5.0, com_pull_velocity=5.0, zmp_compensation_measured=1.0,
+                                   zmp_compensation_time=0.01), first_step_extra=0.5),
 }
 
 
@@ -111,7 +126,7 @@ def run_full_body(sc: Scenario, planner_name: str = "foot_guided", seed: int = 0
                         min_swing_duration=cfg.min_swing_duration, touchdown_depth=cfg.touchdown_depth,
                         max_step_length=MAX_STEP_LENGTH[sc.robot], first_step_extra=cfg.first_step_extra,
                         modify_landing=cfg.modify_landing, cp_offset=cfg.cp_offset,
-                        tow_clearance=cfg.tow_clearance)
+                        tow_clearance=cfg.tow_clearance, tow_clearance_up=cfg.tow_clearance_up)
     plant.sense()
     est0 = plant.estimate()
     duration = duration if duration is not None else sc.duration
@@ -147,7 +162,7 @@ def run_full_body(sc: Scenario, planner_name: str = "foot_guided", seed: int = 0
             break
         t2 = clock()
         try:
-            targets = wbc.update(cmd, plant.foot_pose, est=est)
+            targets = wbc.update(cmd, plant.foot_pose, est=est, cop=plant.zmp_actual)
         except RuntimeError as e:  # placo: the reference asks what the joints cannot do (a fall, usually)
             fall = f"whole-body IK failed ({e})"
             break
