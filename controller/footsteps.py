@@ -31,6 +31,7 @@ class StepLimits:
     max_rise: float = 0.12  # [m] |ground height change| in one step
     stance_width: float = 0.2  # [m] lateral distance between the sole centres
     edge_margin: float = 0.02  # [m] sole edges kept this far from a tread's edges
+    riser_margin: float = 0.0  # [m] at least this from a riser going up ahead (the swing toe must clear it)
     step_to_on_height_change: bool = True  # both feet on a tread after a riser
     goal_tolerance: float = 1e-6  # [m] a foot this close to its goal spot needs no further step
 
@@ -55,16 +56,19 @@ class FootstepAllocator:
 
     # ---- footholds ----------------------------------------------------------------------------------
     def fits(self, x: float) -> bool:
-        """The sole centred (per `sole`) at x lies on one tread, `edge_margin` from both edges."""
-        lo, hi = self.terrain.tread_bounds(x)
-        m = self.limits.edge_margin
-        return x - self.sole.heel_to_point >= lo + m - 1e-12 and x + self.sole.toe_from_point <= hi - m + 1e-12
+        """The sole centred (per `sole`) at x lies on one tread, `edge_margin` from both edges (and
+        `riser_margin` from a riser going up ahead of it)."""
+        lo, hi = self._usable_interval(x)
+        return lo - 1e-12 <= x <= hi + 1e-12
 
     def _usable_interval(self, x: float) -> tuple[float, float]:
         """[x_min, x_max] of foot points whose sole fits on the tread containing x."""
         lo, hi = self.terrain.tread_bounds(x)
         m = self.limits.edge_margin
-        return lo + m + self.sole.heel_to_point, hi - m - self.sole.toe_from_point
+        front = m
+        if np.isfinite(hi) and float(self.terrain.height_at(hi + 1e-9)) > float(self.terrain.height_at(x)) + 1e-9:
+            front = max(m, self.limits.riser_margin)  # the toe of a trailing foot must not catch the riser
+        return lo + m + self.sole.heel_to_point, hi - front - self.sole.toe_from_point
 
     def _at_goal(self, side: Side, p_foot: np.ndarray) -> bool:
         """The foot was sent to its goal spot (its last decided landing), or stands within tolerance of it."""

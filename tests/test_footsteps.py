@@ -118,3 +118,16 @@ def test_unreachable_goal_exits_2(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err == (f"footguided: error: {path}: walk.goal: no foothold within 0.150 m ahead of the feet at "
                    f"x = 0.145 m (treads too short for the sole, or a rise beyond 0.050 m) (got [1.0, 0.0])")
+
+
+def test_a_foot_before_a_riser_up_keeps_the_riser_margin():
+    limits = StepLimits(nominal_length=0.25, max_length=0.32, max_rise=0.12, stance_width=0.17, edge_margin=0.02,
+                        riser_margin=0.045)
+    up = Terrain("stairs", start=0.6, rise=0.10, run=0.30, count=3)
+    alloc = FootstepAllocator(up, TALOS_SOLE, limits, (1.8, 0.0))
+    assert not alloc.fits(0.6 - 0.02 - TALOS_SOLE.toe_from_point)  # edge margin alone: too close to the riser
+    assert alloc.fits(0.6 - 0.045 - TALOS_SOLE.toe_from_point)
+    before_riser = [s for s in alloc.plan(_feet()) if s.p_world[0] < 0.6]
+    assert max(s.p_world[0] + TALOS_SOLE.toe_from_point for s in before_riser) <= 0.6 - 0.045 + 1e-9
+    down = Terrain("stairs", start=0.6, rise=-0.10, run=0.30, count=3)  # a riser going down needs no more
+    assert FootstepAllocator(down, TALOS_SOLE, limits, (1.8, 0.0)).fits(0.6 - 0.02 - TALOS_SOLE.toe_from_point)

@@ -34,15 +34,15 @@ def test_talos_walks_the_terrain_scene(tmp_path, scenarios_dir, name):
 @pytest.mark.slow
 def test_talos_climbs_the_10cm_stairs(tmp_path, scenarios_dir):
     """The stress scene: 5 x 0.10 m rises. Completes since the COM-height lead on step ups
-    (WbcParams.com_height_lead_up); the trailing toe box still brushes the first riser (2 contact episodes,
-    the right foot lifts off 2 cm before it), so edge strikes are bounded rather than excluded."""
+    (WbcParams.com_height_lead_up), with no edge strike since the trailing foot keeps `riser_margin` from a
+    riser going up (its toe box used to brush the first riser)."""
     path = scenarios_dir / "stairs_10cm.toml"
     out = tmp_path / "stairs_10cm"
     code = main(["run", str(path), "--out", str(out), "--quiet"])
     summary = json.loads((out / "summary.json").read_text())
     assert code == 0 and summary["completed"] and not summary["fell"], summary["fall_reason"]
     assert summary["steps_landed"] == summary["steps_planned"]
-    assert summary["edge_contacts"] <= 2
+    assert summary["edge_contacts"] == 0
     sc = load(path)
     sole = load_robot(sc.robot).sole_shape
     for landing in summary["landings"]:

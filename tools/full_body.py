@@ -146,6 +146,7 @@ def run_full_body(sc: Scenario, planner_name: str = "foot_guided", seed: int = 0
     bodies = BodyPoses([plant.model.body(b).name for b in range(plant.model.nbody)])
     stop_ticks = int(round(SETTLE_DURATION / sc.dt))
     done_tick, fall = None, None
+    edge_episodes = plant.edge_contacts
     gains = None
     clock = time.perf_counter_ns
     wall0 = time.perf_counter()
@@ -154,6 +155,9 @@ def run_full_body(sc: Scenario, planner_name: str = "foot_guided", seed: int = 0
         if k > 0:
             plant.sense()
         est = plant.estimate()
+        if plant.edge_contacts != edge_episodes:  # a toe/heel box or shin started touching the terrain
+            edge_episodes = plant.edge_contacts
+            walker._event(k, "edge_contact", f"edge contact: {', '.join(plant.edge_geoms_touching())}")
         t1 = clock()
         try:
             cmd = walker.tick(k, est)

@@ -192,6 +192,10 @@ class MujocoPlant:
             g = int(geoms[self._is_other[geoms]].min())
             self._foreign_contact = self.model.geom(g).name
 
+    def edge_geoms_touching(self) -> list[str]:
+        """Names of the toe/heel boxes and shins touching the terrain now."""
+        return sorted(self.model.geom(g).name for g in self._edge_active)
+
     # ---- fall -------------------------------------------------------------------------------------------
     def fell(self) -> str | None:
         d = self.data
