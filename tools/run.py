@@ -67,7 +67,7 @@ def make_planner(name: str, sc: Scenario, params: WalkParams, zeta: float, start
 # Reach of each robot kind for online allocation (walk.goal) [m]; the stance comes from the initial feet.
 STEP_LIMITS = {
     "point-mass": dict(nominal_length=0.15, max_length=0.15, max_rise=0.05, edge_margin=0.005),
-    "talos": dict(nominal_length=0.25, max_length=0.32, max_rise=0.12, edge_margin=0.02, riser_margin=0.045),
+    "talos": dict(nominal_length=0.25, max_length=0.32, max_rise=0.16, edge_margin=0.02, riser_margin=0.045),
     "g1": dict(nominal_length=0.15, max_length=0.25, max_rise=0.08, edge_margin=0.03, riser_margin=0.035),
 }
 
