@@ -13,3 +13,28 @@ sys.path.insert(0, str(ROOT))
 @pytest.fixture(scope="session")
 def scenarios_dir() -> Path:
     return SCENARIOS
+
+
+def walk_terrain(path: Path, out: Path, max_landing_error: float = 0.02) -> dict:
+    """Run a full-body terrain scenario through the CLI and check what every terrain walk must do: complete
+    (exit 0, no fall), land every step within `max_landing_error` [m] of its allocated point with the sole
+    fully on one tread, and strike no edge. Returns the summary."""
+    import json
+
+    from models.robots import load_robot
+    from tools.cli import main
+    from tools.scenario import load
+
+    code = main(["run", str(path), "--out", str(out), "--quiet"])
+    summary = json.loads((out / "summary.json").read_text())
+    assert code == 0 and summary["completed"] and not summary["fell"], summary["fall_reason"]
+    assert summary["steps_landed"] == summary["steps_planned"]
+    assert summary["edge_contacts"] == 0
+    sc = load(path)
+    sole = load_robot(sc.robot).sole_shape
+    for landing in summary["landings"]:
+        assert landing["error"] <= max_landing_error
+        x = landing["actual"][0]
+        lo, hi = sc.terrain.tread_bounds(landing["planned"][0])
+        assert lo <= x - sole.heel_to_point and x + sole.toe_from_point <= hi  # the sole fully on its tread
+    return summary
