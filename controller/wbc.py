@@ -61,11 +61,10 @@ class WbcParams:
     # fraction of the gap (0: off, the COM rises over the stance sole at lift-off; 1: it follows the swing
     # foot), so the trailing leg, still on the lower tread, is not stretched straight (singular IK).
     com_height_lead_up: float = 0.0
-    # Tried against pushes and the G1's falls, off by default (neither helped, see tools/full_body.PARAMS):
+    # A weak pull of the open-loop reference COM toward the measured one (0: off; the G1 uses 5/s, so that its
+    # stance-ankle PD stops spending centre of pressure on the reference's drift; see tools/full_body.PARAMS):
     com_pull_position: float = 0.0  # [1/s] rate at which the reference COM is pulled toward the measured one
-    com_pull_velocity: float = 0.0  # [1/s] same for its velocity (absorbs a push instead of fighting it)
-    com_reset_at_touchdown: bool = False  # the reference COM state restarts from the measured one at touchdown
-    unload_time: float = 0.0  # [s] at most this long a foot due to swing stays down while it still carries load
+    com_pull_velocity: float = 0.0  # [1/s] same for its velocity
     fixed_joints: str = ""  # regex (re.search) of joints the IK leaves at the standing pose (arms, head)
     # Stance-ankle compliance: the PD gains of the ankles of the feet on the ground are scaled by this, so that
     # their torque, hence the centre of pressure under the sole, is mostly the feed-forward's (1: off).
@@ -179,7 +178,6 @@ class WholeBodyController:
         self._v_swing = np.zeros(3)
         self.ik_ns = 0
         self._hold_ticks = 0
-        self._unload_ticks: int | None = None
         self._zero_v = np.zeros(self.model.nv)
         tf, tc = params.acceleration_filter_time, params.zmp_compensation_time
         self._acc_alpha = dt / (tf + dt) if tf > 0 else 1.0
@@ -228,17 +226,7 @@ class WholeBodyController:
         t0 = time.perf_counter_ns()
         dt, p = self.dt, self.params
         swing = cmd.swing_side if (cmd is not None and cmd.phase == SINGLE) else None
-        if swing is not None and swing != self.swing and est is not None and p.unload_time > 0:
-            if self._unload_ticks is None:
-                self._unload_ticks = int(round(p.unload_time / dt))
-            if est.foot_contact[swing] and self._unload_ticks > 0:
-                self._unload_ticks -= 1
-                swing = None  # the foot stays down (double support) while its load moves to the pivot
-            else:
-                self._unload_ticks = None
         if swing != self.swing:
-            if self.swing is not None and p.com_reset_at_touchdown and est is not None:
-                self.com.p[:2], self.com.v[:2] = est.p_world_com[:2], est.v_world_com[:2]
             self._set_swing(swing, foot_pose)
             for s in Side:
                 self.foot_task[s].T_world_frame = self.foot_target[s]
