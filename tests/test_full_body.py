@@ -133,14 +133,10 @@ def test_lateral_push_at_mid_single_support(name, start, force, duration, tmp_pa
 
 
 @pytest.mark.slow
-def test_g1_climbs_five_stairs(scenarios_dir):
-    from tools.summary import summarise
+def test_g1_climbs_five_stairs(scenarios_dir, tmp_path):
+    from conftest import walk_terrain
 
-    result = run_scenario(load(scenarios_dir / "g1_stairs_3cm.toml"))
-    summary = summarise(result)
-    assert summary["completed"], summary["fall_reason"]
-    assert summary["steps_landed"] == summary["steps_planned"]
-    assert max(l["error"] for l in summary["landings"]) < 0.015, summary["landings"]
+    summary = walk_terrain(scenarios_dir / "g1_stairs_3cm.toml", tmp_path / "g1_stairs", max_landing_error=0.015)
     assert summary["at_rest"] and summary["final_cp_inside_support"]
     assert summary["final_com"][0] > 1.9 and summary["final_com"][2] > 0.15 + 0.6  # on the top tread (5 x 3 cm)
 
