@@ -24,7 +24,7 @@ from controller.wbc import WbcParams, WholeBodyController
 from models.robots import load_robot
 from tools.plants.mujoco_plant import MujocoPlant
 from tools.run import SETTLE_DURATION, RunResult, final_state, make_allocator, make_planner, max_ticks, trace_tick
-from tools.scenario import MAX_STEP_LENGTH, Scenario, ScenarioError, check_footsteps
+from tools.scenario import Scenario, ScenarioError, check_footsteps, max_step_length
 from tools.trace import PHASES, Trace
 
 SETTLE_BEFORE = 0.8  # [s] standing still before scenario time 0
@@ -103,7 +103,7 @@ def run_full_body(sc: Scenario, planner_name: str = "foot_guided", seed: int = 0
                   progress=None, viewer: bool = False) -> RunResult:
     """Run `sc` on its MuJoCo robot; see the module docstring. seed is unused (nothing is random)."""
     robot = load_robot(sc.robot)
-    cfg = PARAMS[sc.robot]
+    cfg = PARAMS.get(sc.robot, FullBodyParams())  # a robot without tuned settings starts from the defaults
     terrain = sc.terrain
     q0 = robot.standing_placo_q(terrain, sc.initial.left_foot, sc.initial.right_foot)
     plant = MujocoPlant(robot, terrain, sc.disturbances)
@@ -124,7 +124,7 @@ def run_full_body(sc: Scenario, planner_name: str = "foot_guided", seed: int = 0
                         tractor_mass=sc.walk.tractor_mass, tractor_alpha=sc.walk.tractor_alpha,
                         sole=robot.sole_shape, landing_by_contact=True,
                         min_swing_duration=cfg.min_swing_duration, touchdown_depth=cfg.touchdown_depth,
-                        max_step_length=MAX_STEP_LENGTH[sc.robot], first_step_extra=cfg.first_step_extra,
+                        max_step_length=max_step_length(sc.robot), first_step_extra=cfg.first_step_extra,
                         modify_landing=cfg.modify_landing, cp_offset=cfg.cp_offset,
                         tow_clearance=cfg.tow_clearance, tow_clearance_up=cfg.tow_clearance_up)
     plant.sense()

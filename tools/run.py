@@ -16,7 +16,7 @@ from controller.gait import Walker
 from controller.planners import FootGuidedPlanner, PreviewPlanner, zmp_reference
 from controller.support import Side
 from controller.types import WalkParams
-from tools.scenario import MAX_STEP_LENGTH, Scenario
+from tools.scenario import Scenario, max_step_length
 from tools.trace import PHASES, Trace
 
 # Preview control's ZMP reference shifts to the pivot over this fraction of each step (its double support).
@@ -50,7 +50,7 @@ class RunResult:
 def walk_params(sc: Scenario, sole) -> WalkParams:
     return WalkParams(dt=sc.dt, step_duration=sc.walk.step_duration, swing_clearance=sc.walk.swing_clearance,
                       tractor_mass=sc.walk.tractor_mass, tractor_alpha=sc.walk.tractor_alpha, sole=sole,
-                      max_step_length=MAX_STEP_LENGTH[sc.robot])
+                      max_step_length=max_step_length(sc.robot))
 
 
 def make_planner(name: str, sc: Scenario, params: WalkParams, zeta: float, start_feet: dict, horizon_ticks: int):
@@ -79,7 +79,7 @@ def make_allocator(sc: Scenario, sole, start_feet: dict):
     from tools.scenario import ScenarioError
 
     stance = float(abs(start_feet[Side.LEFT][1] - start_feet[Side.RIGHT][1]))
-    limits = StepLimits(stance_width=stance, **STEP_LIMITS[sc.robot])
+    limits = StepLimits(stance_width=stance, **STEP_LIMITS.get(sc.robot, {}))  # a new robot: the defaults
     allocator = FootstepAllocator(sc.terrain, sole, limits, sc.walk.goal)
     try:
         plan = allocator.plan(start_feet)

@@ -15,13 +15,20 @@ import numpy as np
 
 from controller.support import Side, SoleShape, SupportRegion
 from controller.types import Footstep
+from models.robots import ROBOTS as ROBOT_SPECS
 from models.terrain import Block, Terrain
 
-ROBOTS = ("point-mass", "talos", "g1")
-FULL_BODY = ("talos", "g1")
+FULL_BODY = tuple(ROBOT_SPECS)  # every robot of models.robots.ROBOTS
+ROBOTS = ("point-mass",) + FULL_BODY
 DEFAULT_SOLE = SoleShape(0.09, 0.06, 0.04)
 DEFAULT_MASS = 6.0  # [kg] point mass, only used to turn pushes into accelerations
 MAX_STEP_LENGTH = {"point-mass": 1.0, "talos": 0.45, "g1": 0.35}  # [m] pivot foot to landing point
+DEFAULT_MAX_STEP_LENGTH = 0.4  # [m] for a robot not listed above
+
+
+def max_step_length(robot: str) -> float:
+    """[m] the farthest a landing point may be from the pivot foot for this robot kind."""
+    return MAX_STEP_LENGTH.get(robot, DEFAULT_MAX_STEP_LENGTH)
 LANDING_HEIGHT_TOLERANCE = 1e-3  # [m] a landing point's z against the ground under it
 
 
@@ -336,7 +343,7 @@ def check_footsteps(sc: Scenario, sole: SoleShape | None, start_feet: dict | Non
         return
     feet = dict(start_feet) if start_feet is not None else {Side.LEFT: sc.initial.left_foot,
                                                             Side.RIGHT: sc.initial.right_foot}
-    max_len = MAX_STEP_LENGTH[sc.robot]
+    max_len = max_step_length(sc.robot)
     for i, step in enumerate(sc.walk.steps):
         key = f"walk.steps[{i}].at"
         at = step.p_world
