@@ -141,6 +141,14 @@ def test_g1_climbs_five_stairs(scenarios_dir, tmp_path):
     assert summary["final_com"][0] > 1.9 and summary["final_com"][2] > 0.15 + 0.6  # on the top tread (5 x 3 cm)
 
 
+@pytest.mark.slow
+def test_g1_walks_down_five_stairs(scenarios_dir, tmp_path):
+    from conftest import walk_terrain
+
+    summary = walk_terrain(scenarios_dir / "g1_stairs_3cm_down.toml", tmp_path / "g1_down", max_landing_error=0.015)
+    assert summary["at_rest"] and summary["final_com"][0] > 1.9
+
+
 def test_same_scenario_same_result(scenarios_dir):
     sc = load(scenarios_dir / "talos_smoke.toml")
     a, b = (run_scenario(sc, duration=1.0) for _ in range(2))
