@@ -88,3 +88,12 @@ def test_preview_on_a_full_body_robot_is_refused(capsys, scenarios_dir):
     assert capsys.readouterr().err.strip() == (
         f"footguided: error: {path}: robot: preview control runs on the point mass only; driving the full-body "
         f"controller with its COM pattern is not implemented (got 'talos')")
+
+
+def test_viewer_on_the_point_mass_is_refused(tmp_path, capsys, scenarios_dir):
+    path = scenarios_dir / "paper_case_1.toml"
+    out = tmp_path / "o"
+    assert main(["run", str(path), "--viewer", "--out", str(out), "--quiet"]) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"footguided: error: --viewer: the point mass has no MuJoCo scene to show; open {out / 'recording.rrd'} "
+        f"with rerun instead (got robot 'point-mass')")

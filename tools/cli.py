@@ -102,6 +102,9 @@ def execute(sc, out: Path, planner: str = "foot_guided", seed: int = 0, duration
 
     if duration is not None and not duration > 0:
         raise BadInput(f"--duration: must be > 0 s (got {duration!r})")
+    if viewer and sc.is_point_mass:
+        raise BadInput(f"--viewer: the point mass has no MuJoCo scene to show; open {out / 'recording.rrd'} "
+                       f"with rerun instead (got robot {sc.robot!r})")
     if planner == "preview" and not sc.is_point_mass:
         raise BadInput(f"{sc.path}: robot: preview control runs on the point mass only; driving the full-body "
                        f"controller with its COM pattern is not implemented (got {sc.robot!r})")
