@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,7 @@ import numpy as np
 from tools.scenario import ScenarioError, load
 
 PLANNERS = ("foot_guided", "preview")
+PROGRESS_AFTER = 2.0  # [s] of wall time before a run shows its progress bar
 PAPER_CASES = ("paper_case_1", "paper_case_2", "paper_case_3", "paper_case_4")
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -78,20 +80,31 @@ def main(argv: list[str] | None = None) -> int:
     return 2
 
 
-def _progress(quiet: bool, total_ticks: int, label: str):
-    """A tqdm bar on stderr for runs longer than a few seconds, off with --quiet or when stderr is no tty."""
+def _progress(quiet: bool, label: str):
+    """(update(k, capacity), close()) of a tqdm bar on stderr that appears once a run has taken a few seconds;
+    (None, None) with --quiet or when stderr is no tty."""
     if quiet or not sys.stderr.isatty():
         return None, None
     from tqdm import tqdm
 
-    bar = tqdm(total=total_ticks, desc=label, unit="tick", delay=2.0, file=sys.stderr, leave=False)
+    started = time.monotonic()
+    state = {"bar": None}
 
-    def update(k, capacity):
+    def update(k: int, capacity: int) -> None:
+        bar = state["bar"]
+        if bar is None:
+            if time.monotonic() - started < PROGRESS_AFTER:
+                return
+            bar = state["bar"] = tqdm(total=capacity, initial=k, desc=label, unit="tick", file=sys.stderr,
+                                      leave=False, dynamic_ncols=True)
         bar.total = capacity
-        bar.n = k
-        bar.refresh() if k % 2000 == 0 else None
+        bar.update(k - bar.n)
 
-    return update, bar
+    def close() -> None:
+        if state["bar"] is not None:
+            state["bar"].close()
+
+    return update, close
 
 
 def execute(sc, out: Path, planner: str = "foot_guided", seed: int = 0, duration: float | None = None,
@@ -111,12 +124,12 @@ def execute(sc, out: Path, planner: str = "foot_guided", seed: int = 0, duration
     if planner == "preview" and sc.walk.steps is None:
         raise BadInput(f"{sc.path}: walk.goal: preview control needs a footstep list (got {list(sc.walk.goal)!r})")
     out.mkdir(parents=True, exist_ok=True)
-    update, bar = _progress(quiet, 1, sc.name)
+    update, close = _progress(quiet, sc.name)
     try:
         result = run_scenario(sc, planner, seed, duration, update, viewer=viewer)
     finally:
-        if bar is not None:
-            bar.close()
+        if close is not None:
+            close()
     summary = summ.summarise(result)
     summ.write(summary, out / "summary.json")
     if result.scenario.terrain.kind == "flat":
