@@ -63,7 +63,8 @@ class Walker:
     def _ticks(self, duration: float) -> int:
         return int(round(duration / self.params.dt))
 
-    def _event(self, tick: int, kind: str, text: str, **data) -> None:
+    def record_event(self, tick: int, kind: str, text: str, **data) -> None:
+        """Add a step event (also for what a plant observes: edge contacts, a fall) to the run's events."""
         self.events.append(Event(tick, kind, text, data))
 
     @property
@@ -95,7 +96,7 @@ class Walker:
             self.phase = SETTLE
             return
         self.steps.append(step)
-        self._event(k, "footstep", f"next foothold: {step.side.value} at "
+        self.record_event(k, "footstep", f"next foothold: {step.side.value} at "
                     f"({step.p_world[0]:.3f}, {step.p_world[1]:.3f}, {step.p_world[2]:.3f}) m",
                     foot=step.side.value, at=step.p_world.tolist())
 
@@ -130,7 +131,7 @@ class Walker:
                           np.asarray(step.p_world, dtype=float), est.p_world_foot[step.side].copy(), cp)
         self.landings.append(landing)
         extended = self._step_extension_ticks * self.params.dt
-        self._event(k, "landing", f"{step.side.value} foot landed: error {landing.error * 1e3:.2f} mm, "
+        self.record_event(k, "landing", f"{step.side.value} foot landed: error {landing.error * 1e3:.2f} mm, "
                     f"capture-point error {landing.cp_error * 1e3:.2f} mm"
                     + (f", step extended by {extended * 1e3:.0f} ms in all" if extended > 0 else ""),
                     foot=step.side.value, error=landing.error, cp_error=landing.cp_error, extended=extended)
@@ -215,7 +216,7 @@ class Walker:
                                                   max_extension=max_ext)
         if T_new is None:
             if not self._extension_failed_reported:
-                self._event(k, "extension_failed",
+                self.record_event(k, "extension_failed",
                             f"no step duration puts the desired ZMP inside the support ({outside * 1e3:.1f} mm out)",
                             outside=outside)
                 self._extension_failed_reported = True
@@ -228,7 +229,7 @@ class Walker:
         zmp, com_acc = self.planner.desired(ctx)
         self.extension_count += 1
         if self._step_extension_ticks == 0:  # the first of this step: later ones are summed at the landing
-            self._event(k, "extension", f"step extended by {(ticks * p.dt - T) * 1e3:.0f} ms "
+            self.record_event(k, "extension", f"step extended by {(ticks * p.dt - T) * 1e3:.0f} ms "
                         f"(ZMP was {outside * 1e3:.1f} mm outside)", old_remaining=T, new_remaining=ticks * p.dt)
         self._step_extension_ticks += ticks - int(round(T / p.dt))
         return zmp, com_acc, region, max(region.signed_distance(zmp), 0.0)
@@ -248,7 +249,7 @@ class Walker:
         z = float(self.ground.height_at(target[0])) if self.ground is not None else float(step.p_world[2])
         new = Footstep(step.side, np.array([target[0], target[1], z]))
         self.steps[self.step_index] = new
-        self._event(k, "landing_modified", f"{step.side.value} landing moved from ({step.p_world[0]:.3f}, "
+        self.record_event(k, "landing_modified", f"{step.side.value} landing moved from ({step.p_world[0]:.3f}, "
                     f"{step.p_world[1]:.3f}) to ({target[0]:.3f}, {target[1]:.3f}) m", old=step.p_world.tolist(),
                     new=new.p_world.tolist())
         self._extension_failed_reported = False  # a later failure in this step is news again
@@ -264,7 +265,7 @@ class Walker:
         path = self._start_tractor(est.p_world_foot[swing], k)
         self.phase = SINGLE
         self._lift_tick = k
-        self._event(k, "lift_off", f"{swing.value} foot lifted off", foot=swing.value, path=path.sample(48))
+        self.record_event(k, "lift_off", f"{swing.value} foot lifted off", foot=swing.value, path=path.sample(48))
 
     def _start_tractor(self, p_world_foot: np.ndarray, k: int):
         """A tractor on a new path from the foot's current point to the current step's landing point (tick k)."""
@@ -277,7 +278,7 @@ class Walker:
                                             heel=p.sole.heel_to_point, toe=p.sole.toe_from_point,
                                             mass=p.tractor_mass, alpha=p.tractor_alpha)
             if raised > 0.0:
-                self._event(k, "swing_raised", f"swing path top raised by {raised * 1e3:.1f} mm "
+                self.record_event(k, "swing_raised", f"swing path top raised by {raised * 1e3:.1f} mm "
                             f"(the towed foot would pass an edge lower than the clearance)", raised=raised)
         else:
             path = swing_path(p_world_foot, p_end, self.ground, p.swing_clearance,

@@ -23,7 +23,7 @@ from controller.types import WalkParams
 from controller.wbc import WbcParams, WholeBodyController
 from models.robots import load_robot
 from tools.plants.mujoco_plant import MujocoPlant
-from tools.run import SETTLE_DURATION, RunResult, final_state, make_allocator, make_planner, max_ticks, trace_tick
+from tools.run import RunEnd, RunResult, final_state, make_allocator, make_planner, max_ticks, trace_tick
 from tools.scenario import Scenario, ScenarioError, check_footsteps, max_step_length
 from tools.trace import PHASES, Trace
 
@@ -144,8 +144,8 @@ def run_full_body(sc: Scenario, planner_name: str = "foot_guided", seed: int = 0
     trace = Trace(capacity, sc.dt, EXTRA_SIGNALS)
     stages = {name: np.zeros(capacity, dtype=np.int64) for name in STAGES}
     bodies = BodyPoses([plant.model.body(b).name for b in range(plant.model.nbody)])
-    stop_ticks = int(round(SETTLE_DURATION / sc.dt))
-    done_tick, fall = None, None
+    end = RunEnd(sc.dt, until_settled=duration is None)
+    fall = None
     edge_episodes = plant.edge_contacts
     gains = None
     clock = time.perf_counter_ns
@@ -157,7 +157,7 @@ def run_full_body(sc: Scenario, planner_name: str = "foot_guided", seed: int = 0
         est = plant.estimate()
         if plant.edge_contacts != edge_episodes:  # a toe/heel box or shin started touching the terrain
             edge_episodes = plant.edge_contacts
-            walker._event(k, "edge_contact", f"edge contact: {', '.join(plant.edge_geoms_touching())}")
+            walker.record_event(k, "edge_contact", f"edge contact: {', '.join(plant.edge_geoms_touching())}")
         t1 = clock()
         try:
             cmd = walker.tick(k, est)
@@ -193,11 +193,7 @@ def run_full_body(sc: Scenario, planner_name: str = "foot_guided", seed: int = 0
         if progress is not None and k % 100 == 0:
             progress(k, capacity)
         fall = plant.fell()
-        if fall is not None:
-            break
-        if walker.done and done_tick is None:
-            done_tick = k
-        if duration is None and done_tick is not None and k - done_tick >= stop_ticks:
+        if fall is not None or end.reached(k, walker):
             break
     wall = time.perf_counter() - wall0
     if view is not None:
@@ -206,7 +202,7 @@ def run_full_body(sc: Scenario, planner_name: str = "foot_guided", seed: int = 0
     plant.sense()
     at_rest, final_cp_inside = final_state(plant.estimate(), walker)
     if fall is not None:
-        walker._event(n - 1, "fall", f"fell: {fall}")
+        walker.record_event(n - 1, "fall", f"fell: {fall}")
     extra = {"zmp_tracking": zmp_tracking(trace), "edge_contacts": plant.edge_contacts,
              "settle_time": SETTLE_BEFORE}
     result = RunResult(sc, planner_name, seed, trace, walker, wall, {kk: v[:n] for kk, v in stages.items()},

@@ -126,12 +126,25 @@ def run_point_mass(sc: Scenario, planner_name: str = "foot_guided", seed: int = 
     return _loop(sc, plant, walker, planner_name, seed, capacity, duration is None, progress)
 
 
+class RunEnd:
+    """When a run stops, besides a fall: SETTLE_DURATION after the plan is done, unless a duration is imposed."""
+
+    def __init__(self, dt: float, until_settled: bool):
+        self.settle_ticks = int(round(SETTLE_DURATION / dt))
+        self.until_settled = until_settled
+        self.done_tick: int | None = None
+
+    def reached(self, k: int, walker: Walker) -> bool:
+        if walker.done and self.done_tick is None:
+            self.done_tick = k
+        return self.until_settled and self.done_tick is not None and k - self.done_tick >= self.settle_ticks
+
+
 def _loop(sc, plant, walker, planner_name, seed, capacity, stop_after_settle, progress) -> RunResult:
     trace = Trace(capacity, sc.dt)
     stages = {name: np.zeros(capacity, dtype=np.int64)
               for name in ("estimate", "law", "swing", "controller", "plant", "log", "total")}
-    settle_ticks = int(round(SETTLE_DURATION / sc.dt))
-    done_tick = None
+    end = RunEnd(sc.dt, stop_after_settle)
     fall = None
     clock = time.perf_counter_ns
     wall0 = time.perf_counter()
@@ -152,11 +165,7 @@ def _loop(sc, plant, walker, planner_name, seed, capacity, stop_after_settle, pr
         if progress is not None and k % 100 == 0:
             progress(k, capacity)
         fall = plant.fell()
-        if fall is not None:
-            break
-        if walker.done and done_tick is None:
-            done_tick = k
-        if stop_after_settle and done_tick is not None and k - done_tick >= settle_ticks:
+        if fall is not None or end.reached(k, walker):
             break
     wall = time.perf_counter() - wall0
     n = trace.n
