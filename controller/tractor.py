@@ -174,24 +174,53 @@ def swing_path(p_takeoff: np.ndarray, p_landing: np.ndarray, ground, clearance: 
 
     u_h = min(max(u_h, 0.0), length)
     u4 = min(max(0.5 * (u_h + length), u_plateau_end), length)
-    control = np.array([p0, at(0.0, z_top), at(0.5 * u_h, z_top), at(u_h, z_top), at(u4, z_top),
-                        at(length, z_top), p6])
     weights = np.array([1.0, CORNER_WEIGHT, 1.0, 1.0, 1.0, CORNER_WEIGHT, 1.0])
-    return ArcLengthPath(NurbsCurve(control, weights))
+    for _ in range(4):  # where the curve starts its descent over the plateau's far edge, lift the top a little
+        control = np.array([p0, at(0.0, z_top), at(0.5 * u_h, z_top), at(u_h, z_top), at(u4, z_top),
+                            at(length, z_top), p6])
+        path = ArcLengthPath(NurbsCurve(control, weights))
+        if ground is None:
+            return path
+        deficit = _plateau_clearance_deficit(path.points, ground, z_h, clearance, float(ground.height_at(p0[0])),
+                                             float(ground.height_at(p6[0])), heel, toe)
+        if deficit <= 1e-9:
+            return path
+        z_top += deficit + 1e-6
+    return path
+
+
+def _plateau_clearance_deficit(points, ground, z_high, clearance, z_takeoff, z_landing, heel, toe):
+    """[m] how far the path's sole passes below z_high + clearance over ground at the highest height z_high (the
+    ground under the whole sole), where that height is neither the takeoff tread's nor the landing tread's
+    (there the path must come down to the tread)."""
+    if abs(z_high - z_takeoff) < 1e-9 or abs(z_high - z_landing) < 1e-9:
+        return 0.0
+    xs = points[:, 0]
+    lo, hi = xs - heel, xs + toe  # feet keep zero yaw (see _height_under_sole)
+    under = np.maximum(ground.height_at(lo), ground.height_at(hi))
+    for e in ground.edges_x():
+        across = (lo < e) & (e < hi)
+        if across.any():
+            under = np.where(across, np.maximum(under, max(ground.height_at(e - 1e-9), ground.height_at(e + 1e-9))),
+                             under)
+    on_top = under >= z_high - 1e-9
+    if not on_top.any():
+        return 0.0
+    return float(max((z_high + clearance - points[on_top, 2]).max(), 0.0))
 
 
 def _highest_point(p0, direction, length, ground, heel, toe) -> tuple[float, float, float]:
     """Along the swing line: (u of PH [m], its height [m], u where the highest plateau ends [m]).
 
-    The ground under the sole at path abscissa u is the highest ground over [u - heel, u + toe] along the
-    line (for a walk along x this is exact; the terrain varies with x only)."""
+    The ground under the sole at path abscissa u is the highest ground over [x - heel, x + toe], x the foot
+    point's world x there (feet keep zero yaw; the terrain varies with x only)."""
     dx = direction[0]
     # Candidate abscissae: the ends and every terrain edge shifted by the sole extent.
     candidates = {0.0, length}
     if abs(dx) > 1e-9:
         for e in ground.edges_x():
             for shift in (-toe, heel):
-                u = ((e - p0[0]) / dx) + shift * np.sign(dx)
+                u = (e + shift - p0[0]) / dx  # the foot point where the sole's toe or heel meets the edge
                 for eps in (-1e-6, 1e-6):
                     if 0.0 <= u + eps <= length:
                         candidates.add(u + eps)
@@ -203,9 +232,10 @@ def _highest_point(p0, direction, length, ground, heel, toe) -> tuple[float, flo
 
 
 def _height_under_sole(p0, direction, u, ground, heel, toe) -> float:
-    x_back = p0[0] + (u - heel) * direction[0]
-    x_front = p0[0] + (u + toe) * direction[0]
-    x_at, h = ground.max_height_between(x_back, x_front)
+    """[m] the highest ground under the sole with its foot point at path abscissa u (feet keep zero yaw: the
+    sole spans [x - heel, x + toe] in world x whatever the swing direction)."""
+    x = p0[0] + u * direction[0]
+    x_at, h = ground.max_height_between(x - heel, x + toe)
     return h
 
 
