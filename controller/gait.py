@@ -1,11 +1,16 @@
-"""The walker: step phases around a ZMP planner and the virtual tractor (paper secs. II-A, II-C, III).
+"""The walker: a state machine of step phases around a ZMP planner and the virtual tractor (paper secs. II-A,
+II-C, III), in the manner of lipm_walking_controller's states.
 
-A step starts with both feet down. The planner's desired ZMP travels into the pivot sole; only once it is
-inside may the stepping foot lift off (t + T_L), and from then on the tractor tows it to the landing point.
-The step lands at T (its end is counted in ticks; a duration extension moves it later). After the last step
-the walker brings the capture point to the middle of the final support region and the robot to rest.
+    DOUBLE_SUPPORT  enter: decide the step (online allocation)   run: the planner's desired ZMP travels into the
+                    pivot sole; once it is inside, the swing foot lifts off (t + T_L) -> SINGLE_SUPPORT
+    SINGLE_SUPPORT  enter: a tractor on a new swing path          run: the law over the pivot sole, the tractor
+                    tows the foot; touchdown (or T, on a plant without contact sensing) -> leave: record the
+                    landing -> DOUBLE_SUPPORT, or SETTLE when the plan is done
+    SETTLE          run: the capture point to the middle of both soles, the robot to rest
 
-Plant-agnostic: it reads an `Estimate` and returns a `Command` each tick; it never integrates the plant.
+A step lands at T, counted in ticks; a duration extension (sec. II-C) moves T later, a landing-point
+modification moves the landing point. Plant-agnostic: it reads an `Estimate` and returns a `Command` each
+tick; it never integrates the plant.
 """
 
 from __future__ import annotations
@@ -18,17 +23,13 @@ import numpy as np
 from controller import foot_guided, landing
 from controller.planners import FootGuidedPlanner, StepContext
 from controller.support import Side, SupportRegion
-from controller.tractor import VirtualTractor, clear_swing_path, swing_path
-from controller.types import Command, Estimate, Event, Footstep, Landing, WalkParams
+from controller.tractor import VirtualTractor, swing_path
+from controller.types import (Command, ControllerError, Estimate, Event, EventKind, Footstep, Landing, Phase,
+                              WalkParams)
 
 TOUCHDOWN_MIN_PROGRESS = 0.5  # tractor path fraction before which a swing-foot contact is not a touchdown
 TOUCHDOWN_GRACE = 0.2  # [s] a swing foot still in the air this long after T is put down where it is
 MODIFIED_ZMP_MARGIN = 0.003  # [m] a modified landing aims the ZMP this far inside the support edge
-STEP_UP_MIN = 0.005  # [m] a landing this much higher than the takeoff is a step up (`tow_clearance_up`)
-
-DOUBLE = "double_support"
-SINGLE = "single_support"
-SETTLE = "settle"
 
 
 class Walker:
@@ -47,25 +48,33 @@ class Walker:
         self.events: list[Event] = []
         self.landings: list[Landing] = []
         self.step_index = 0
-        self.phase = DOUBLE if (self.steps or allocator is not None) else SETTLE
+        self.phase: Phase | None = None  # set at tick 0
         self._step_start_tick = 0
         self._landing_tick = self._ticks(params.step_duration + params.first_step_extra)
+        self._lift_tick = 0
         self.tractor: VirtualTractor | None = None
         self._extension_failed_reported = False
         self.max_zmp_outside_support = 0.0  # [m], of the desired ZMP before any clipping
+        self.saturated_ticks = 0  # ticks whose desired ZMP stayed outside the support region after extension
         self.rest_goal: np.ndarray | None = None
         self._retarget_swing = False
         self.extension_count = 0  # duration extensions over the run
         self._step_extension_ticks = 0  # ticks added to the current step by extensions
         self.tick_ns = {"law": 0, "swing": 0}  # wall time of the last tick's law and swing stages [ns]
+        self._enter = {Phase.DOUBLE_SUPPORT: self._enter_double_support,
+                       Phase.SINGLE_SUPPORT: self._enter_single_support, Phase.SETTLE: self._enter_settle}
+        self._run = {Phase.DOUBLE_SUPPORT: self._run_double_support,
+                     Phase.SINGLE_SUPPORT: self._run_single_support, Phase.SETTLE: self._run_settle}
+        self._leave = {Phase.DOUBLE_SUPPORT: lambda k, est: None, Phase.SINGLE_SUPPORT: self._leave_single_support,
+                       Phase.SETTLE: lambda k, est: None}
 
     # ---- helpers ----------------------------------------------------------------------------------
     def _ticks(self, duration: float) -> int:
         return int(round(duration / self.params.dt))
 
-    def record_event(self, tick: int, kind: str, text: str, **data) -> None:
-        """Add a step event (also for what a plant observes: edge contacts, a fall) to the run's events."""
-        self.events.append(Event(tick, kind, text, data))
+    def record_event(self, tick: int, kind: EventKind, **data) -> None:
+        """Add an event (also what a plant observes: edge contacts, a fall) to the run's events."""
+        self.events.append(Event(tick, kind, data))
 
     @property
     def done(self) -> bool:
@@ -83,35 +92,86 @@ class Walker:
 
     def _zeta(self, p_com: np.ndarray, ground_height: float) -> float:
         """zeta recomputed from the current COM height over the pivot sole (eq. 3)."""
-        return foot_guided.zeta_from_height(p_com[2] - ground_height, self.gravity)
+        height = p_com[2] - ground_height
+        if not height > 0.0:  # also NaN
+            raise ControllerError(f"the COM is {float(height):.3f} m over the support sole: no pendulum left")
+        return foot_guided.zeta_from_height(height, self.gravity)
 
-    # ---- the tick ---------------------------------------------------------------------------------
-    def _allocate(self, k: int, est: Estimate) -> None:
-        """Online allocation: decide the next landing from the measured feet (nothing left: the walk is done)."""
-        if self.allocator is None or self.step_index < len(self.steps):
-            return
-        last = self.steps[-1].side if self.steps else None
-        step = self.allocator.next_step(est.p_world_foot, last)
-        if step is None:
-            self.phase = SETTLE
-            return
-        self.steps.append(step)
-        self.record_event(k, "footstep", f"next foothold: {step.side.value} at "
-                    f"({step.p_world[0]:.3f}, {step.p_world[1]:.3f}, {step.p_world[2]:.3f}) m",
-                    foot=step.side.value, at=step.p_world.tolist())
-
+    # ---- the state machine ------------------------------------------------------------------------
     def tick(self, k: int, est: Estimate) -> Command:
-        if k == 0:
-            self._allocate(k, est)
-        if not self.done and self._landed(k, est):
-            self._land(k, est)
+        if self.phase is None:
+            self._begin(k, est)
+        elif self.phase is Phase.SINGLE_SUPPORT and self._landed(k, est):
+            self._switch(k, est, Phase.DOUBLE_SUPPORT)
+        return self._run[self.phase](k, est)
+
+    def _begin(self, k: int, est: Estimate) -> None:
+        self.phase = Phase.DOUBLE_SUPPORT if (self.steps or self.allocator is not None) else Phase.SETTLE
+        self._enter[self.phase](k, est)
+
+    def _switch(self, k: int, est: Estimate, phase: Phase) -> None:
+        """Leave the current phase and enter `phase` (entering double support with nothing left to do goes on
+        to SETTLE)."""
+        self._leave[self.phase](k, est)
+        self.phase = phase
+        self._enter[phase](k, est)
+
+    # ---- DOUBLE_SUPPORT ---------------------------------------------------------------------------
+    def _enter_double_support(self, k: int, est: Estimate) -> None:
+        """Online allocation: decide the next landing from the measured feet (nothing left: settle)."""
+        if self.allocator is not None and self.step_index >= len(self.steps):
+            last = self.steps[-1].side if self.steps else None
+            step = self.allocator.next_step(est.p_world_foot, last)
+            if step is not None:
+                self.steps.append(step)
+                self.record_event(k, EventKind.FOOTSTEP, foot=step.side.value, at=step.p_world.tolist())
         if self.done:
-            return self._settle(k, est)
-        return self._step(k, est)
+            self.phase = Phase.SETTLE
+            self._enter_settle(k, est)
+
+    def _run_double_support(self, k: int, est: Estimate) -> Command:
+        p = self.params
+        t_law = time.perf_counter_ns()
+        ctx, zmp, com_acc, region, pivot_sole = self._law(k, est, both_feet=True)
+        if pivot_sole.contains(zmp) and self.planner.may_lift_off(ctx, pivot_sole):
+            self._switch(k, est, Phase.SINGLE_SUPPORT)
+            region = pivot_sole
+        elif self._landing_tick - k <= self._ticks(p.min_swing_duration):
+            # The ZMP has not reached the pivot sole in time: keep a minimum swing by delaying the landing.
+            self._landing_tick = k + self._ticks(p.min_swing_duration) + 1
+        command = self._command(k, est, zmp, com_acc, ctx.zeta, region)
+        t_swing = time.perf_counter_ns()
+        self.tick_ns["law"] = t_swing - t_law
+        if self.phase is Phase.SINGLE_SUPPORT:
+            self._tow(k, est, command)
+        else:
+            swing = self.current_step.side
+            command.swing_p_ref = est.p_world_foot[swing].copy()
+            command.swing_v_ref = np.zeros(3)
+            command.swing_a_ref = np.zeros(3)
+        self.tick_ns["swing"] = time.perf_counter_ns() - t_swing
+        return command
+
+    # ---- SINGLE_SUPPORT ---------------------------------------------------------------------------
+    def _enter_single_support(self, k: int, est: Estimate) -> None:
+        swing = self.current_step.side
+        path = self._start_tractor(est.p_world_foot[swing], k)
+        self._lift_tick = k
+        self.record_event(k, EventKind.LIFT_OFF, foot=swing.value, path=path.sample(48))
+
+    def _run_single_support(self, k: int, est: Estimate) -> Command:
+        t_law = time.perf_counter_ns()
+        ctx, zmp, com_acc, region, _ = self._law(k, est, both_feet=False)
+        command = self._command(k, est, zmp, com_acc, ctx.zeta, region)
+        t_swing = time.perf_counter_ns()
+        self.tick_ns["law"] = t_swing - t_law
+        if self._retarget_swing:
+            self._start_tractor(est.p_world_foot[self.current_step.side], k)
+        self._tow(k, est, command)
+        self.tick_ns["swing"] = time.perf_counter_ns() - t_swing
+        return command
 
     def _landed(self, k: int, est: Estimate) -> bool:
-        if self.phase != SINGLE:
-            return False
         if self.params.landing_by_contact:
             swing = self.current_step.side
             lifted_for = k - self._lift_tick
@@ -122,74 +182,79 @@ class Walker:
             return touched or k >= self._landing_tick + self._ticks(TOUCHDOWN_GRACE)
         return k >= self._landing_tick
 
-    def _land(self, k: int, est: Estimate) -> None:
+    def _leave_single_support(self, k: int, est: Estimate) -> None:
+        """Touchdown: record the landing (and the capture point then) and start the next step's clock."""
         step = self.current_step
         p_com, v_com = est.p_world_com, est.v_world_com
-        pivot_z = est.p_world_foot[step.side.other][2]
-        cp = p_com[:2] + v_com[:2] / self._zeta(p_com, pivot_z)
+        cp = p_com[:2] + v_com[:2] / self._zeta(p_com, est.p_world_foot[step.side.other][2])
         landing = Landing(step.side, k, (k - self._step_start_tick) * self.params.dt,
                           np.asarray(step.p_world, dtype=float), est.p_world_foot[step.side].copy(), cp)
         self.landings.append(landing)
-        extended = self._step_extension_ticks * self.params.dt
-        self.record_event(k, "landing", f"{step.side.value} foot landed: error {landing.error * 1e3:.2f} mm, "
-                    f"capture-point error {landing.cp_error * 1e3:.2f} mm"
-                    + (f", step extended by {extended * 1e3:.0f} ms in all" if extended > 0 else ""),
-                    foot=step.side.value, error=landing.error, cp_error=landing.cp_error, extended=extended)
+        self.record_event(k, EventKind.LANDING, foot=step.side.value, error=landing.error,
+                          cp_error=landing.cp_error, extended=self._step_extension_ticks * self.params.dt)
         self._step_extension_ticks = 0
         self.step_index += 1
         self.tractor = None
         self._extension_failed_reported = False
         self._step_start_tick = k
         self._landing_tick = k + self._ticks(self.params.step_duration)
-        self._allocate(k, est)
-        self.phase = DOUBLE if not self.done else SETTLE
 
-    def _step(self, k: int, est: Estimate) -> Command:
-        p = self.params
+    # ---- SETTLE -----------------------------------------------------------------------------------
+    def _enter_settle(self, k: int, est: Estimate) -> None:
+        self.rest_goal = 0.5 * (est.p_world_foot[Side.LEFT][:2] + est.p_world_foot[Side.RIGHT][:2])
+
+    def _run_settle(self, k: int, est: Estimate) -> Command:
+        """Drive the capture point to the middle of both soles and hold it (at rest)."""
+        t_law = time.perf_counter_ns()
+        region = self.support_region(est, None)
+        ground_z = 0.5 * (est.p_world_foot[Side.LEFT][2] + est.p_world_foot[Side.RIGHT][2])
+        zeta = self._zeta(est.p_world_com, ground_z)
+        cp = est.p_world_com[:2] + est.v_world_com[:2] / zeta
+        # xi' = zeta (xi - zmp) = -rate (xi - goal)  <=>  zmp = xi + rate / zeta (xi - goal)
+        zmp = cp + self.params.settle_rate / zeta * (cp - self.rest_goal)
+        zmp = region.closest_point(zmp)
+        com_acc = foot_guided.com_acceleration(est.p_world_com[:2], zmp, zeta)
+        self.tick_ns["law"], self.tick_ns["swing"] = time.perf_counter_ns() - t_law, 0
+        return Command(np.array([zmp[0], zmp[1], ground_z]), np.array([com_acc[0], com_acc[1], 0.0]), zeta,
+                       Phase.SETTLE, region)
+
+    # ---- the law, shared by both stepping phases ------------------------------------------------------
+    def _law(self, k: int, est: Estimate, both_feet: bool):
+        """The planner's desired ZMP over the region in force, after any duration extension or landing-point
+        modification: (context, zmp (2,), com_acc (2,), region, pivot sole)."""
         step = self.current_step
-        swing, pivot = step.side, step.side.other
+        pivot = step.side.other
         p_pivot = est.p_world_foot[pivot]
         zeta = self._zeta(est.p_world_com, p_pivot[2])
         remaining = max(self._landing_tick - k, 1)
-        ctx = StepContext(k, p.dt, zeta, est.p_world_com[:2], est.v_world_com[:2],
+        ctx = StepContext(k, self.params.dt, zeta, est.p_world_com[:2], est.v_world_com[:2],
                           None if est.a_world_com is None else est.a_world_com[:2],
                           p_pivot[:2], self._cp_target(step, zeta), remaining)
         pivot_sole = self.support_region(est, pivot)
-        region = pivot_sole if self.phase == SINGLE else self.support_region(est, None)
-        t_law = time.perf_counter_ns()
+        region = self.support_region(est, None) if both_feet else pivot_sole
         zmp, com_acc = self.planner.desired(ctx)
-
         outside = region.signed_distance(zmp)
         if outside > 0.0 and self.planner.extends:
             zmp, com_acc, region, outside = self._extend(k, ctx, zmp, com_acc, region, outside)
         self.max_zmp_outside_support = max(self.max_zmp_outside_support, outside)
+        if outside > 0.0:
+            self.saturated_ticks += 1
+        return ctx, zmp, com_acc, region, pivot_sole
 
-        if self.phase == DOUBLE and pivot_sole.contains(zmp) and self.planner.may_lift_off(ctx, pivot_sole):
-            self._lift_off(k, est, swing)
-            region = pivot_sole
-        elif self.phase == DOUBLE and self._landing_tick - k <= self._ticks(p.min_swing_duration):
-            # The ZMP has not reached the pivot sole in time: keep a minimum swing by delaying the landing.
-            self._landing_tick = k + self._ticks(p.min_swing_duration) + 1
+    def _command(self, k: int, est: Estimate, zmp, com_acc, zeta: float, region: SupportRegion) -> Command:
+        step = self.current_step
+        return Command(np.array([zmp[0], zmp[1], est.p_world_foot[step.side.other][2]]),
+                       np.array([com_acc[0], com_acc[1], 0.0]), zeta, self.phase, region, swing_side=step.side,
+                       landing_target=np.asarray(step.p_world, dtype=float),
+                       remaining_time=(self._landing_tick - k) * self.params.dt)
 
-        command = Command(np.array([zmp[0], zmp[1], p_pivot[2]]), np.array([com_acc[0], com_acc[1], 0.0]),
-                          zeta, self.phase, region, swing_side=swing,
-                          landing_target=np.asarray(step.p_world, dtype=float),
-                          remaining_time=(self._landing_tick - k) * p.dt)
-        t_swing = time.perf_counter_ns()
-        self.tick_ns["law"] = t_swing - t_law
-        if self.phase == SINGLE and self._retarget_swing:
-            self._start_tractor(est.p_world_foot[swing], k)
-        if self.phase == SINGLE:
-            p_ref, v_ref, a_ref = self.tractor.step((self._landing_tick - k) * p.dt, p.dt,
-                                                    est.p_world_foot[swing], est.v_world_foot[swing])
-            command.swing_p_ref, command.swing_v_ref, command.swing_a_ref = p_ref, v_ref, a_ref
-            command.tractor_point = self.tractor.position.copy()
-        else:
-            command.swing_p_ref = est.p_world_foot[swing].copy()
-            command.swing_v_ref = np.zeros(3)
-            command.swing_a_ref = np.zeros(3)
-        self.tick_ns["swing"] = time.perf_counter_ns() - t_swing
-        return command
+    def _tow(self, k: int, est: Estimate, command: Command) -> None:
+        """The tractor's step (eqs. 29-32): the swing-foot reference of this tick."""
+        swing = self.current_step.side
+        p_ref, v_ref, a_ref = self.tractor.step((self._landing_tick - k) * self.params.dt, self.params.dt,
+                                                est.p_world_foot[swing], est.v_world_foot[swing])
+        command.swing_p_ref, command.swing_v_ref, command.swing_a_ref = p_ref, v_ref, a_ref
+        command.tractor_point = self.tractor.position.copy()
 
     def _cp_target(self, step: Footstep, zeta: float) -> np.ndarray:
         """The law's capture-point target dxS [m]: the landing point, or with `cp_offset` the capture point a
@@ -216,9 +281,7 @@ class Walker:
                                                   max_extension=max_ext)
         if T_new is None:
             if not self._extension_failed_reported:
-                self.record_event(k, "extension_failed",
-                            f"no step duration puts the desired ZMP inside the support ({outside * 1e3:.1f} mm out)",
-                            outside=outside)
+                self.record_event(k, EventKind.EXTENSION_FAILED, outside=outside)
                 self._extension_failed_reported = True
             if p.modify_landing and self.planner.extends:
                 return self._modify_landing(k, ctx, zmp, com_acc, region, outside)
@@ -229,8 +292,7 @@ class Walker:
         zmp, com_acc = self.planner.desired(ctx)
         self.extension_count += 1
         if self._step_extension_ticks == 0:  # the first of this step: later ones are summed at the landing
-            self.record_event(k, "extension", f"step extended by {(ticks * p.dt - T) * 1e3:.0f} ms "
-                        f"(ZMP was {outside * 1e3:.1f} mm outside)", old_remaining=T, new_remaining=ticks * p.dt)
+            self.record_event(k, EventKind.EXTENSION, old_remaining=T, new_remaining=ticks * p.dt, outside=outside)
         self._step_extension_ticks += ticks - int(round(T / p.dt))
         return zmp, com_acc, region, max(region.signed_distance(zmp), 0.0)
 
@@ -249,9 +311,8 @@ class Walker:
         z = float(self.ground.height_at(target[0])) if self.ground is not None else float(step.p_world[2])
         new = Footstep(step.side, np.array([target[0], target[1], z]))
         self.steps[self.step_index] = new
-        self.record_event(k, "landing_modified", f"{step.side.value} landing moved from ({step.p_world[0]:.3f}, "
-                    f"{step.p_world[1]:.3f}) to ({target[0]:.3f}, {target[1]:.3f}) m", old=step.p_world.tolist(),
-                    new=new.p_world.tolist())
+        self.record_event(k, EventKind.LANDING_MODIFIED, foot=step.side.value, old=step.p_world.tolist(),
+                          new=new.p_world.tolist())
         self._extension_failed_reported = False  # a later failure in this step is news again
         if self.tractor is not None:  # re-aim the swing at the new landing point from where the foot is
             self._retarget_swing = True
@@ -259,48 +320,13 @@ class Walker:
         zmp, com_acc = self.planner.desired(ctx)
         return zmp, com_acc, region, max(region.signed_distance(zmp), 0.0)
 
-    def _lift_off(self, k: int, est: Estimate, swing: Side) -> None:
-        p = self.params
-        step = self.current_step
-        path = self._start_tractor(est.p_world_foot[swing], k)
-        self.phase = SINGLE
-        self._lift_tick = k
-        self.record_event(k, "lift_off", f"{swing.value} foot lifted off", foot=swing.value, path=path.sample(48))
-
     def _start_tractor(self, p_world_foot: np.ndarray, k: int):
         """A tractor on a new path from the foot's current point to the current step's landing point (tick k)."""
         p = self.params
-        remaining = (self._landing_tick - k) * p.dt
         p_end = np.asarray(self.current_step.p_world, dtype=float) - np.array([0.0, 0.0, p.touchdown_depth])
-        step_up = p_end[2] + p.touchdown_depth > p_world_foot[2] + STEP_UP_MIN
-        if p.tow_clearance or (p.tow_clearance_up and step_up):
-            path, raised = clear_swing_path(p_world_foot, p_end, self.ground, p.swing_clearance, remaining,
-                                            heel=p.sole.heel_to_point, toe=p.sole.toe_from_point,
-                                            mass=p.tractor_mass, alpha=p.tractor_alpha)
-            if raised > 0.0:
-                self.record_event(k, "swing_raised", f"swing path top raised by {raised * 1e3:.1f} mm "
-                            f"(the towed foot would pass an edge lower than the clearance)", raised=raised)
-        else:
-            path = swing_path(p_world_foot, p_end, self.ground, p.swing_clearance,
-                              heel=p.sole.heel_to_point, toe=p.sole.toe_from_point)
+        path = swing_path(p_world_foot, p_end, self.ground, p.swing_clearance,
+                          heel=p.sole.heel_to_point, toe=p.sole.toe_from_point)
         self.tractor = VirtualTractor(path, p.tractor_mass, p.tractor_alpha)
         self.tractor.start()
         self._retarget_swing = False
         return path
-
-    def _settle(self, k: int, est: Estimate) -> Command:
-        """After the last step: drive the capture point to the middle of both soles and hold it (at rest)."""
-        t_law = time.perf_counter_ns()
-        region = self.support_region(est, None)
-        ground_z = 0.5 * (est.p_world_foot[Side.LEFT][2] + est.p_world_foot[Side.RIGHT][2])
-        if self.rest_goal is None:
-            self.rest_goal = 0.5 * (est.p_world_foot[Side.LEFT][:2] + est.p_world_foot[Side.RIGHT][:2])
-        zeta = self._zeta(est.p_world_com, ground_z)
-        cp = est.p_world_com[:2] + est.v_world_com[:2] / zeta
-        # xi' = zeta (xi - zmp) = -rate (xi - goal)  <=>  zmp = xi + rate / zeta (xi - goal)
-        zmp = cp + self.params.settle_rate / zeta * (cp - self.rest_goal)
-        zmp = region.closest_point(zmp)
-        com_acc = foot_guided.com_acceleration(est.p_world_com[:2], zmp, zeta)
-        self.tick_ns["law"], self.tick_ns["swing"] = time.perf_counter_ns() - t_law, 0
-        return Command(np.array([zmp[0], zmp[1], ground_z]), np.array([com_acc[0], com_acc[1], 0.0]), zeta,
-                       SETTLE, region)

@@ -6,11 +6,36 @@ each tick; the controller answers with a `Command`. World frame, SI units throug
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from controller.support import Side, SoleShape, SupportRegion
+
+
+class Phase(enum.Enum):
+    """The walker's states (lipm_walking_controller's DoubleSupport / SingleSupport / Standing)."""
+
+    DOUBLE_SUPPORT = "double_support"  # both feet down, the desired ZMP travels into the pivot sole
+    SINGLE_SUPPORT = "single_support"  # the swing foot is towed to its landing point
+    SETTLE = "settle"  # the plan is done: capture point to the middle of both soles, at rest
+
+    __hash__ = object.__hash__  # as Side: members are singletons, dict lookups stay cheap
+
+    @property
+    def index(self) -> int:
+        """Position in PHASES (the trace stores phases as this integer)."""
+        return _PHASE_INDEX[self]
+
+
+PHASES = tuple(Phase)
+_PHASE_INDEX = {phase: i for i, phase in enumerate(PHASES)}
+
+
+class ControllerError(Exception):
+    """The controller cannot continue from the measured state (a falling robot: COM below the pivot sole, an
+    infeasible whole-body reference). The loop ends the run as a fall; any other exception is a bug."""
 
 
 @dataclass(frozen=True)
@@ -41,7 +66,7 @@ class Command:
     zmp: np.ndarray  # (3,) desired ZMP [m]; z = height of the ZMP plane (pivot sole)
     com_acc: np.ndarray  # (3,) desired COM acceleration [m/s^2] (eqs. 1-2; z: 0)
     zeta: float  # [1/s]
-    phase: str  # "double_support" | "single_support" | "settle"
+    phase: Phase
     support: SupportRegion  # the support region in force
     swing_side: Side | None = None
     swing_p_ref: np.ndarray | None = None  # (3,) [m] swing-foot reference at the end of the tick
@@ -52,14 +77,54 @@ class Command:
     remaining_time: float = 0.0  # [s] T
 
 
+class EventKind(enum.Enum):
+    """What happened; each kind formats its data into one line of text (`Event.text`)."""
+
+    FOOTSTEP = "footstep"  # online allocation decided a landing: foot, at
+    LIFT_OFF = "lift_off"  # foot, path (the swing path sampled, for the recording)
+    LANDING = "landing"  # foot, error, cp_error, extended
+    EXTENSION = "extension"  # old_remaining, new_remaining, outside
+    EXTENSION_FAILED = "extension_failed"  # outside
+    LANDING_MODIFIED = "landing_modified"  # foot, old, new
+    EDGE_CONTACT = "edge_contact"  # geoms
+    FALL = "fall"  # reason
+    INTERRUPTED = "interrupted"  # signal
+
+    __hash__ = object.__hash__
+
+
+def _xyz(p) -> str:
+    return "(" + ", ".join(f"{float(c):.3f}" for c in p) + ") m"
+
+
+_EVENT_TEXT = {
+    EventKind.FOOTSTEP: lambda d: f"next foothold: {d['foot']} at {_xyz(d['at'])}",
+    EventKind.LIFT_OFF: lambda d: f"{d['foot']} foot lifted off",
+    EventKind.LANDING: lambda d: (f"{d['foot']} foot landed: error {d['error'] * 1e3:.2f} mm, capture-point error "
+                                  f"{d['cp_error'] * 1e3:.2f} mm" + (f", step extended by {d['extended'] * 1e3:.0f} "
+                                                                     f"ms in all" if d["extended"] > 0 else "")),
+    EventKind.EXTENSION: lambda d: (f"step extended by {(d['new_remaining'] - d['old_remaining']) * 1e3:.0f} ms "
+                                    f"(ZMP was {d['outside'] * 1e3:.1f} mm outside)"),
+    EventKind.EXTENSION_FAILED: lambda d: (f"no step duration puts the desired ZMP inside the support "
+                                           f"({d['outside'] * 1e3:.1f} mm out)"),
+    EventKind.LANDING_MODIFIED: lambda d: f"{d['foot']} landing moved from {_xyz(d['old'][:2])} to {_xyz(d['new'][:2])}",
+    EventKind.EDGE_CONTACT: lambda d: f"edge contact: {', '.join(d['geoms'])}",
+    EventKind.FALL: lambda d: f"fell: {d['reason']}",
+    EventKind.INTERRUPTED: lambda d: f"interrupted by {d['signal']}",
+}
+
+
 @dataclass
 class Event:
-    """A step event, for the recording and the summary."""
+    """A step event, as data: the summary and the recording format it (`text`)."""
 
     tick: int
-    kind: str  # "lift_off" | "landing" | "extension" | "extension_failed" | "rest" ...
-    text: str
+    kind: EventKind
     data: dict = field(default_factory=dict)
+
+    @property
+    def text(self) -> str:
+        return _EVENT_TEXT[self.kind](self.data)
 
 
 @dataclass
@@ -99,7 +164,42 @@ class WalkParams:
     touchdown_depth: float = 0.0  # [m] the swing path ends this far below the landing point: touch down early
     first_step_extra: float = 0.0  # [s] added to T of the first step (from standing the CP must first reach the pivot)
     cp_offset: bool = False  # aim the law at the periodic-gait capture point toward the next step, not the landing
-    # Raise the swing path's top until the towed foot (predicted at lift-off, eq. 32 lags the tractor) clears
-    # every terrain edge by swing_clearance with the sole's extent (controller.tractor.clear_swing_path).
-    tow_clearance: bool = False
-    tow_clearance_up: bool = False  # the same, only for steps landing higher than their takeoff (step ups)
+
+
+@dataclass(frozen=True)
+class WbcParams:
+    """Task weights (placo soft tasks) and filter times [s]."""
+
+    com_weight: float = 10.0
+    swing_position_weight: float = 10.0
+    swing_orientation_weight: float = 1.0
+    trunk_weight: float = 1.0
+    posture_weight: float = 1e-3
+    feedforward: str = "inverse_dynamics"  # | "gravity"
+    zmp_compensation_time: float = 0.02  # [s] 0: no multibody ZMP compensation
+    zmp_compensation_hold: float = 0.03  # [s] eps is reset and held at 0 this long after a touchdown or lift-off
+    zmp_compensation_max: float = 0.04  # [m] bound of each component of eps
+    zmp_compensation_reset: bool = True  # eps restarts from 0 at a touchdown or lift-off
+    acceleration_filter_time: float = 0.005  # [s] low-pass of the finite-difference ddq
+    com_height_time: float = 0.2  # [s] time constant of the reference COM height following the support ground
+    # Step down: while the current step lands below the support ground, the COM height follows the landing's
+    # ground instead, so the robot lowers itself on the stance leg during the swing and the landing leg does
+    # not arrive stretched (off: the COM stays up to the touchdown and the lower leg must reach down).
+    com_height_lead_down: bool = False
+    # Step up: while the swing foot is still below the stance sole, the COM height's ground is lowered by this
+    # fraction of the gap (0: off, the COM rises over the stance sole at lift-off; 1: it follows the swing
+    # foot), so the trailing leg, still on the lower tread, is not stretched straight (singular IK).
+    com_height_lead_up: float = 0.0
+    # A weak pull of the open-loop reference COM toward the measured one (0: off; the G1's profile uses it, so
+    # that its stance-ankle PD stops spending centre of pressure on the reference's drift):
+    com_pull_position: float = 0.0  # [1/s] rate at which the reference COM is pulled toward the measured one
+    com_pull_velocity: float = 0.0  # [1/s] same for its velocity
+    fixed_joints: str = ""  # regex (re.search) of joints the IK leaves at the standing pose (arms, head)
+    # Stance-ankle compliance: the PD gains of the ankles of the feet on the ground are scaled by this, so that
+    # their torque, hence the centre of pressure under the sole, is mostly the feed-forward's (1: off).
+    stance_ankle_gain: float = 1.0
+    stance_ankle_damping: float = 1.0  # same for their kv
+    ankle_joints: str = ""  # regex with "{side}" (left / right) matching a foot's ankle joints
+    # Measured-ZMP compensation, off at 0: eps low-passes (w * measured COP + (1 - w) * the reference's
+    # inverse-dynamics COP) - the model's input, so the reference shifts until the MEASURED COP is on the desired.
+    zmp_compensation_measured: float = 0.0  # w

@@ -32,48 +32,8 @@ import pinocchio as pin
 
 from controller.feedforward import FeedForward, InverseDynamicsFeedForward
 from controller.support import Side
-from controller.types import Command, Estimate
+from controller.types import Command, Estimate, Phase, WbcParams
 
-SINGLE = "single_support"
-
-
-@dataclass(frozen=True)
-class WbcParams:
-    """Task weights (placo soft tasks) and filter times [s]."""
-
-    com_weight: float = 10.0
-    swing_position_weight: float = 10.0
-    swing_orientation_weight: float = 1.0
-    trunk_weight: float = 1.0
-    posture_weight: float = 1e-3
-    feedforward: str = "inverse_dynamics"  # | "gravity"
-    zmp_compensation_time: float = 0.02  # [s] 0: no multibody ZMP compensation
-    zmp_compensation_hold: float = 0.03  # [s] eps is reset and held at 0 this long after a touchdown or lift-off
-    zmp_compensation_max: float = 0.04  # [m] bound of each component of eps
-    zmp_compensation_reset: bool = True  # eps restarts from 0 at a touchdown or lift-off
-    acceleration_filter_time: float = 0.005  # [s] low-pass of the finite-difference ddq
-    com_height_time: float = 0.2  # [s] time constant of the reference COM height following the support ground
-    # Step down: while the current step lands below the support ground, the COM height follows the landing's
-    # ground instead, so the robot lowers itself on the stance leg during the swing and the landing leg does
-    # not arrive stretched (off: the COM stays up to the touchdown and the lower leg must reach down).
-    com_height_lead_down: bool = False
-    # Step up: while the swing foot is still below the stance sole, the COM height's ground is lowered by this
-    # fraction of the gap (0: off, the COM rises over the stance sole at lift-off; 1: it follows the swing
-    # foot), so the trailing leg, still on the lower tread, is not stretched straight (singular IK).
-    com_height_lead_up: float = 0.0
-    # A weak pull of the open-loop reference COM toward the measured one (0: off; the G1 uses 5/s, so that its
-    # stance-ankle PD stops spending centre of pressure on the reference's drift; see tools/full_body.PARAMS):
-    com_pull_position: float = 0.0  # [1/s] rate at which the reference COM is pulled toward the measured one
-    com_pull_velocity: float = 0.0  # [1/s] same for its velocity
-    fixed_joints: str = ""  # regex (re.search) of joints the IK leaves at the standing pose (arms, head)
-    # Stance-ankle compliance: the PD gains of the ankles of the feet on the ground are scaled by this, so that
-    # their torque, hence the centre of pressure under the sole, is mostly the feed-forward's (1: off).
-    stance_ankle_gain: float = 1.0
-    stance_ankle_damping: float = 1.0  # same for their kv
-    ankle_joints: str = ""  # regex with "{side}" (left / right) matching a foot's ankle joints
-    # Measured-ZMP compensation, off at 0: eps low-passes (w * measured COP + (1 - w) * the reference's
-    # inverse-dynamics COP) - the model's input, so the reference shifts until the MEASURED COP is on the desired.
-    zmp_compensation_measured: float = 0.0  # w
 
 
 @dataclass
@@ -225,7 +185,7 @@ class WholeBodyController:
         (`zmp_compensation_measured`)."""
         t0 = time.perf_counter_ns()
         dt, p = self.dt, self.params
-        swing = cmd.swing_side if (cmd is not None and cmd.phase == SINGLE) else None
+        swing = cmd.swing_side if (cmd is not None and cmd.phase is Phase.SINGLE_SUPPORT) else None
         if swing != self.swing:
             self._set_swing(swing, foot_pose)
             for s in Side:

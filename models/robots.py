@@ -1,6 +1,6 @@
 """Humanoid robot models from example-robot-data, for placo (kinematics) and MuJoCo (physics).
 
-Everything robot-specific is data in a `RobotSpec` (see `ROBOTS`); `load_robot(name)` turns it into a
+Everything robot-specific is data in a `RobotProfile` (one module a robot: models/talos.py, models/g1.py); `load_robot(name)` turns it into a
 `RobotModel` that builds a fresh `placo.HumanoidRobot`, a MuJoCo scene (`mujoco.MjSpec`) on a `Terrain`, and
 maps states between the two by joint name.
 
@@ -19,17 +19,19 @@ Joint values sit at different indices in the two vectors: always go through the 
 from __future__ import annotations
 
 import contextlib
+import importlib
 import importlib.metadata
+import pkgutil
 import os
 import re
 import sys
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from controller.support import Side, SoleShape
+from models.profile import JointGroup, Profile, RobotProfile
 from models.terrain import Terrain
 
 FOOT_FRAMES = {Side.LEFT: "left_foot", Side.RIGHT: "right_foot"}  # placo frames == MuJoCo sites
@@ -63,109 +65,26 @@ def robots_dir() -> Path:
     return Path(dist.locate_file("cmeel.prefix/share/example-robot-data/robots"))
 
 
-@dataclass(frozen=True)
-class JointGroup:
-    """PD gains and armature for the joints whose name matches `pattern` (re.search)."""
+def _discover() -> dict[str, Profile]:
+    """Every `PROFILE` defined by a module of this package (one module a robot)."""
+    import models
 
-    pattern: str
-    kp: float  # [N m / rad]
-    kv: float  # [N m s / rad]
-    armature: float  # [kg m^2] reflected rotor inertia added to the joint
-
-
-@dataclass(frozen=True)
-class RobotSpec:
-    """Everything robot-specific, as data. Pairs are (left, right); lengths in the ankle frame (x fwd, z up)."""
-
-    name: str
-    urdf: str  # path relative to `robots_dir()`
-    base_link: str  # floating base (gets the MuJoCo freejoint)
-    ankle_links: tuple[str, str]  # links carrying the soles
-    shin_links: tuple[str, str]  # links between knee and ankle (get a collision capsule)
-    trunk_link: str  # the `trunk` frame is attached here, at its origin
-    sole_size: tuple[float, float]  # (length, width) [m] of the rectangular contact sole
-    sole_depth: float  # [m] sole plane below the ankle frame origin
-    sole_offset_x: float  # [m] sole centre forward of the ankle frame origin
-    sole_thickness: float  # [m] of the sole box (its bottom face is the sole plane)
-    foot_box: tuple[float, float, float, float]  # (x_heel, x_toe, half_width, z_top) [m]: toe/heel strikes
-    shin_radius: float  # [m] of the shin capsule (knee origin to ankle origin)
-    com_height: float  # [m] nominal standing COM height above the sole plane
-    stance_width: float  # [m] nominal lateral distance between the two sole centres
-    posture: dict[str, float] = field(default_factory=dict)  # default joint angles [rad]; others 0
-    joint_groups: tuple[JointGroup, ...] = ()  # the first matching group applies to a joint
+    found = {}
+    for info in sorted(pkgutil.iter_modules(models.__path__), key=lambda i: i.name):
+        profile = getattr(importlib.import_module(f"models.{info.name}"), "PROFILE", None)
+        if isinstance(profile, Profile):
+            if profile.name in found:
+                raise ValueError(f"two profiles are named {profile.name!r}")
+            found[profile.name] = profile
+    return found
 
 
-# TALOS half-sitting posture (knees bent ~0.86 rad), arms slightly abducted.
-_TALOS_LEG = {"1": 0.0, "2": 0.0, "3": -0.411354, "4": 0.859395, "5": -0.448041, "6": -0.001708}
-_TALOS_POSTURE = {
-    **{f"leg_{s}_{i}_joint": v for s in ("left", "right") for i, v in _TALOS_LEG.items()},
-    "torso_2_joint": 0.006761,
-    "arm_left_1_joint": 0.25847, "arm_left_2_joint": 0.173046, "arm_left_4_joint": -0.525366,
-    "arm_right_1_joint": -0.25847, "arm_right_2_joint": -0.173046, "arm_right_4_joint": -0.525366,
-    "arm_left_7_joint": 0.1, "arm_right_7_joint": 0.1,
-}  # fmt: skip
-
-_G1_POSTURE = {
-    **{f"{s}_{j}_joint": v for s in ("left", "right")
-       for j, v in (("hip_pitch", -0.36), ("knee", 0.78), ("ankle_pitch", -0.41))},
-    "left_shoulder_roll_joint": 0.2, "right_shoulder_roll_joint": -0.2,
-    "left_elbow_joint": 0.6, "right_elbow_joint": 0.6,
-}  # fmt: skip
-
-ROBOTS: dict[str, RobotSpec] = {
-    "talos": RobotSpec(
-        name="talos",
-        urdf="talos_data/robots/talos_reduced_box.urdf",
-        base_link="base_link",
-        ankle_links=("leg_left_6_link", "leg_right_6_link"),
-        shin_links=("leg_left_4_link", "leg_right_4_link"),
-        trunk_link="torso_2_link",
-        sole_size=(0.21, 0.13),  # the URDF's foot box <box size="0.21 0.13 0.02"/> at z -0.1
-        sole_depth=0.11,
-        sole_offset_x=0.0,
-        sole_thickness=0.02,
-        foot_box=(-0.116, 0.105, 0.065, -0.02),  # ankle mesh extent
-        shin_radius=0.06,
-        com_height=0.87,
-        stance_width=0.17,
-        posture=_TALOS_POSTURE,
-        joint_groups=(
-            JointGroup(r"^(leg|torso)_", kp=10000.0, kv=200.0, armature=0.1),
-            JointGroup(r"^arm_", kp=1000.0, kv=20.0, armature=0.05),
-            JointGroup(r"^head_", kp=100.0, kv=2.0, armature=0.01),
-            JointGroup(r"^gripper_", kp=20.0, kv=0.4, armature=0.01),
-        ),
-    ),
-    "g1": RobotSpec(
-        name="g1",
-        urdf="g1_description/urdf/g1_29dof_rev_1_0.urdf",
-        base_link="pelvis",
-        ankle_links=("left_ankle_roll_link", "right_ankle_roll_link"),
-        shin_links=("left_knee_link", "right_knee_link"),
-        trunk_link="torso_link",
-        # The URDF's 4 contact spheres (r 5 mm) at x {-0.05, 0.12}, y +-0.025 / +-0.03, z -0.03:
-        sole_size=(0.18, 0.06),
-        sole_depth=0.035,
-        sole_offset_x=0.035,
-        sole_thickness=0.01,
-        foot_box=(-0.066, 0.142, 0.038, 0.02),  # ankle roll link mesh extent
-        shin_radius=0.035,
-        com_height=0.66,
-        stance_width=0.237,
-        posture=_G1_POSTURE,
-        joint_groups=(
-            JointGroup(r"_(hip|knee)_", kp=2500.0, kv=50.0, armature=0.02),
-            JointGroup(r"_ankle_", kp=2500.0, kv=50.0, armature=0.007),
-            JointGroup(r"^waist_", kp=2500.0, kv=50.0, armature=0.01),
-            JointGroup(r"_wrist_", kp=50.0, kv=1.0, armature=0.004),
-            JointGroup(r"_(shoulder|elbow)_", kp=300.0, kv=6.0, armature=0.004),
-        ),
-    ),
-}
+PROFILES: dict[str, Profile] = _discover()  # every walker: the point mass and the humanoids
+ROBOTS: dict[str, RobotProfile] = {n: p for n, p in PROFILES.items() if isinstance(p, RobotProfile)}
 
 
 def load_robot(name: str) -> "RobotModel":
-    """The RobotModel of `name` (a key of ROBOTS)."""
+    """The RobotModel of `name` (a key of ROBOTS): a fresh one, every array its own."""
     if name not in ROBOTS:
         raise ValueError(f"unknown robot {name!r}; valid names: {sorted(ROBOTS)}")
     return RobotModel(ROBOTS[name])
@@ -218,15 +137,15 @@ class RobotModel:
     """One robot: URDF text, placo and MuJoCo builders, and the placo <-> MuJoCo state maps.
 
     Attributes (arrays in actuator order = `joint_names` order = MuJoCo joint order):
-      spec, urdf_path, urdf_text (absolute mesh paths, frames left_foot / right_foot / trunk added)
+      profile, urdf_path, urdf_text (absolute mesh paths, frames left_foot / right_foot / trunk added)
       joint_names: actuated joints; nq, nv: sizes of q / qpos and qd / qvel (equal in placo and MuJoCo)
       joint_range [rad] (nu, 2); effort_limits [N m]; kp [N m/rad]; kv [N m s/rad]; armature [kg m^2]
       default_posture [rad]; total_mass [kg]
       actuator_q_index / actuator_v_index: placo q / qd index of each actuator's joint
     """
 
-    def __init__(self, spec: RobotSpec):
-        self.spec = spec
+    def __init__(self, profile: RobotProfile):
+        self.profile = spec = profile
         self.urdf_path = robots_dir() / spec.urdf
         share_dir = robots_dir().parent.parent  # package://example-robot-data/... resolves here
         text = self.urdf_path.read_text().replace("package://", f"{share_dir}/")
@@ -266,25 +185,25 @@ class RobotModel:
         self.default_posture = np.array([spec.posture.get(j, 0.0) for j in self.joint_names])  # [rad]
 
     def _group(self, joint: str) -> JointGroup:
-        for group in self.spec.joint_groups:
+        for group in self.profile.joint_groups:
             if re.search(group.pattern, joint):
                 return group
-        raise ValueError(f"{self.spec.name}: no joint group matches {joint!r}")
+        raise ValueError(f"{self.profile.name}: no joint group matches {joint!r}")
 
     # ---- properties ---------------------------------------------------------------------------------------
     @property
     def name(self) -> str:
-        return self.spec.name
+        return self.profile.name
 
     @property
     def sole_size(self) -> tuple[float, float]:
         """(length, width) [m] of each sole."""
-        return self.spec.sole_size
+        return self.profile.sole_size
 
     @property
     def sole_shape(self) -> SoleShape:
         """The sole rectangle around the foot point (the foot frame is at the sole centre)."""
-        length, width = self.spec.sole_size
+        length, width = self.profile.sole_size
         return SoleShape(length=length, width=width, heel_to_point=0.5 * length)
 
     @property
@@ -308,7 +227,7 @@ class RobotModel:
         ET.SubElement(extension, "compiler", discardvisual="false")  # else the URDF parser skips <visual>
         spec = mujoco.MjSpec.from_string(ET.tostring(root, encoding="unicode"))
         spec.compiler.fusestatic = False  # keep the fixed frame bodies (left_foot, right_foot, trunk)
-        spec.body(self.spec.base_link).add_freejoint(name=FREEJOINT)
+        spec.body(self.profile.base_link).add_freejoint(name=FREEJOINT)
         return spec
 
     def mj_spec(self, terrain: Terrain, meshes: bool = True):
@@ -320,7 +239,7 @@ class RobotModel:
         """
         import mujoco
 
-        s = self.spec
+        s = self.profile
         spec = self._mj_spec_from_urdf(meshes)
         spec.option.timestep = 0.001
         spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
@@ -413,7 +332,7 @@ class RobotModel:
     # ---- standing pose ----------------------------------------------------------------------------------------
     def default_foot_points(self, terrain: Terrain) -> dict[Side, np.ndarray]:
         """World sole centres [m] of the nominal stance at x = 0: +-stance_width / 2 in y, on the ground."""
-        half = 0.5 * self.spec.stance_width
+        half = 0.5 * self.profile.stance_width
         return {side: np.array([0.0, side.lateral_sign * half, terrain.height_at(0.0)]) for side in Side}
 
     def standing_placo_q(self, terrain: Terrain, p_world_left=None, p_world_right=None) -> np.ndarray:
@@ -425,7 +344,7 @@ class RobotModel:
             if p is not None:
                 p = np.asarray(p, dtype=float)
                 feet[side] = p if p.size == 3 else np.array([p[0], p[1], terrain.height_at(p[0])])
-        p_world_com = 0.5 * (feet[Side.LEFT] + feet[Side.RIGHT]) + [0.0, 0.0, self.spec.com_height]
+        p_world_com = 0.5 * (feet[Side.LEFT] + feet[Side.RIGHT]) + [0.0, 0.0, self.profile.com_height]
 
         robot = self.placo_robot()
         q = robot.state.q.copy()
@@ -460,7 +379,7 @@ class RobotModel:
         """MuJoCo qpos of the default posture with both soles flat on `terrain`.
 
         p_world_left / p_world_right: world sole centres [m], (x, y) (z from the terrain) or (x, y, z);
-        default `default_foot_points`. The IK puts the COM `spec.com_height` above the midpoint of the sole
+        default `default_foot_points`. The IK puts the COM `profile.com_height` above the midpoint of the sole
         centres and the trunk upright, and stays near the default posture otherwise.
         """
         return self.mj_qpos_from_placo_q(self.standing_placo_q(terrain, p_world_left, p_world_right))

@@ -15,7 +15,7 @@ GOOD = textwrap.dedent("""\
 
 CASES = [
     ("unknown_top", 'colour = "red"\n' + GOOD, "colour: unknown key (got 'red')"),
-    ("bad_robot", GOOD.replace('"point-mass"', '"atlas"'), "robot: must be one of point-mass, talos, g1 (got 'atlas')"),
+    ("bad_robot", GOOD.replace('"point-mass"', '"atlas"'), "robot: must be one of g1, point-mass, talos (got 'atlas')"),
     ("neg_duration", GOOD.replace("0.8", "-0.8"), "walk.step_duration: must be > 0 (got -0.8)"),
     ("wrong_type", GOOD.replace("0.8", '"fast"'), "walk.step_duration: must be a finite number (got 'fast')"),
     ("nan", GOOD.replace("0.8", "nan"), "walk.step_duration: must be a finite number (got nan)"),
@@ -68,11 +68,13 @@ def test_missing_file(tmp_path, capsys):
     assert capsys.readouterr().err.strip() == f"footguided: error: {path}: cannot read the file (No such file or directory)"
 
 
-def test_bad_duration_option(tmp_path, capsys):
+@pytest.mark.parametrize("value,shown", [("-1", "-1.0"), ("inf", "inf"), ("nan", "nan"), ("0", "0.0")])
+def test_bad_duration_option(tmp_path, capsys, value, shown):
     path = tmp_path / "ok.toml"
     path.write_text(GOOD)
-    assert main(["run", str(path), "--duration", "-1", "--out", str(tmp_path / "o"), "--quiet"]) == 2
-    assert capsys.readouterr().err.strip() == "footguided: error: --duration: must be > 0 s (got -1.0)"
+    assert main(["run", str(path), "--duration", value, "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"footguided: error: --duration: must be a finite number of seconds > 0 (got {shown})")
 
 
 def test_bad_option_is_one_line(capsys):
@@ -82,18 +84,10 @@ def test_bad_option_is_one_line(capsys):
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
 
 
-def test_preview_on_a_full_body_robot_is_refused(capsys, scenarios_dir):
-    path = scenarios_dir / "talos_smoke.toml"
-    assert main(["run", str(path), "--planner", "preview", "--quiet", "--no-recording"]) == 2
-    assert capsys.readouterr().err.strip() == (
-        f"footguided: error: {path}: robot: preview control runs on the point mass only; driving the full-body "
-        f"controller with its COM pattern is not implemented (got 'talos')")
-
-
 def test_viewer_on_the_point_mass_is_refused(tmp_path, capsys, scenarios_dir):
     path = scenarios_dir / "paper_case_1.toml"
     out = tmp_path / "o"
     assert main(["run", str(path), "--viewer", "--out", str(out), "--quiet"]) == 2
     assert capsys.readouterr().err.strip() == (
-        f"footguided: error: --viewer: the point mass has no MuJoCo scene to show; open {out / 'recording.rrd'} "
-        f"with rerun instead (got robot 'point-mass')")
+        "footguided: error: --viewer: the point mass has no MuJoCo scene to show; open the recording with rerun "
+        "instead (got robot 'point-mass')")

@@ -20,7 +20,7 @@ CLEARANCE = 0.04
 
 def _talos_extent():
     """(heel, toe) [m] behind / ahead of the foot point of everything under the ankle: sole and foot box."""
-    spec = load_robot("talos").spec
+    spec = load_robot("talos").profile
     sole = load_robot("talos").sole_shape
     x_heel, x_toe = spec.foot_box[0], spec.foot_box[1]
     return max(sole.heel_to_point, -x_heel - spec.sole_offset_x), max(sole.toe_from_point, x_toe - spec.sole_offset_x)

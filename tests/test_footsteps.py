@@ -1,6 +1,8 @@
 """Online footstep allocation from a goal and the ground profile; point-mass walks over every terrain kind."""
 
 import numpy as np
+
+from controller.types import EventKind
 import pytest
 from hypothesis import assume, given, settings, strategies as st
 
@@ -8,7 +10,7 @@ from controller.footsteps import FootstepAllocator, FootstepError, StepLimits
 from controller.support import Side, SoleShape
 from models.terrain import Block, Terrain
 from tools.cli import main
-from tools.run import run_point_mass
+from tools.loop import run_scenario
 from tools.scenario import parse
 
 TALOS_SOLE = SoleShape(0.21, 0.13, 0.105)
@@ -102,12 +104,12 @@ def _pm_goal(tmp_path, terrain, goal, z0=0.0, T=0.6):
     ({"kind": "flat"}, 0.0),
 ])
 def test_point_mass_walks_every_terrain_kind_to_the_goal(tmp_path, terrain, z0):
-    r = run_point_mass(_pm_goal(tmp_path, terrain, [0.75, 0.0], z0))
+    r = run_scenario(_pm_goal(tmp_path, terrain, [0.75, 0.0], z0))
     assert r.completed
     for landing in r.walker.landings:
         assert landing.cp_error < 1e-3 and landing.error < 1e-3
     assert r.walker.landings[-1].planned[0] == pytest.approx(0.75)
-    assert sum(e.kind == "footstep" for e in r.walker.events) == len(r.walker.landings)
+    assert sum(e.kind is EventKind.FOOTSTEP for e in r.walker.events) == len(r.walker.landings)
 
 
 def test_unreachable_goal_exits_2(tmp_path, capsys):

@@ -15,8 +15,7 @@ import pytest
 from rerun.chunk import RrdReader
 
 from tools.cli import main
-from tools.full_body import STAGES
-from tools.run import run_scenario
+from tools.loop import STAGES, run_scenario
 from tools.scenario import load
 
 # TALOS, T 1.2 s: step 2 (right foot swinging, left support) is in single support from ~1.19 s to ~2.37 s.
@@ -58,7 +57,7 @@ def test_talos_walks_four_steps(talos_smoke):
     code, out, summary = talos_smoke
     assert code == 0
     _check_walk(summary, landing_tolerance=0.02, zmp_mean=0.02)
-    assert set(summary["tick_us"]) == set(STAGES)
+    assert set(summary["tick_us"]) == set(STAGES) | {"ik", "feedforward"}
     assert summary["settle_time"] > 0
     for phase in ("single_support", "double_support"):
         assert set(summary["zmp_tracking"][phase]) == {"mean", "p95"}

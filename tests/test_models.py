@@ -134,7 +134,7 @@ def test_scene_steps_without_warnings(robot, terrain):
 def test_placo_and_mujoco_agree(robot):
     model, data = compile_scene(robot, STAIRS)
     placo_robot = robot.placo_robot()
-    base = model.body(robot.spec.base_link).id
+    base = model.body(robot.profile.base_link).id
     assert placo_robot.total_mass() == pytest.approx(model.body_subtreemass[base], abs=1e-9)
     assert robot.total_mass == pytest.approx(placo_robot.total_mass(), abs=1e-12)
     rng = np.random.default_rng(2)
@@ -156,7 +156,7 @@ def test_velocity_maps(robot):
     """MuJoCo COM velocity (finite difference) equals pinocchio's for the mapped velocity."""
     model, data = compile_scene(robot, FLAT)
     placo_robot = robot.placo_robot()
-    base = model.body(robot.spec.base_link).id
+    base = model.body(robot.profile.base_link).id
     rng = np.random.default_rng(3)
 
     def mj_com(qpos):
@@ -194,7 +194,7 @@ def test_velocity_maps(robot):
 def test_standing_pose_holds(robot, terrain):
     feet = {Side.LEFT: None, Side.RIGHT: None}
     if terrain is STAIRS:  # both soles on the first tread
-        feet = {s: (0.65, s.lateral_sign * 0.5 * robot.spec.stance_width) for s in Side}
+        feet = {s: (0.65, s.lateral_sign * 0.5 * robot.profile.stance_width) for s in Side}
     q = robot.standing_placo_q(terrain, feet[Side.LEFT], feet[Side.RIGHT])
     placo_robot = robot.placo_robot()
     placo_robot.state.q = q
@@ -206,7 +206,7 @@ def test_standing_pose_holds(robot, terrain):
     assert np.all(np.abs(placo_robot.get_T_world_frame("left_foot")[:3, :3] - np.eye(3)) < 1e-6)
     com = placo_robot.com_world()
     np.testing.assert_allclose(com[:2], 0.5 * (p_soles[0][:2] + p_soles[1][:2]), atol=1e-3)
-    assert com[2] - ground == pytest.approx(robot.spec.com_height, abs=1e-3)
+    assert com[2] - ground == pytest.approx(robot.profile.com_height, abs=1e-3)
 
     model, data = compile_scene(robot, terrain)
     data.qpos[:] = robot.mj_qpos_from_placo_q(q)
@@ -225,7 +225,7 @@ def test_standing_pose_holds(robot, terrain):
 
 def test_toe_and_shin_strikes_are_contacts(robot):
     """A riser just in front of the toes, or a block in front of the shin, touches the collision geometry."""
-    spec = robot.spec
+    spec = robot.profile
     x_toe = spec.foot_box[1] - spec.sole_offset_x  # world x of the toes, sole centres at x = 0
     riser = Terrain(kind="stairs", start=x_toe - 0.01, rise=0.05, run=0.3, count=1)
     model, data = compile_scene(robot, riser)
@@ -242,3 +242,26 @@ def test_toe_and_shin_strikes_are_contacts(robot):
     data.qpos[:] = robot.standing_qpos(FLAT)
     mujoco.mj_forward(model, data)
     assert {"left_shin", "right_shin"} <= robot_terrain_contacts(model, data)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_pd_gains_come_from_frequency_and_damping_and_are_stable(name):
+    """kp = armature wn^2, kv = 2 zeta armature wn for every joint, and the explicit-stiffness bound wn dt < 2
+    holds with the joint's real inertia (the mass-matrix diagonal at the standing pose, armature included)."""
+    robot = load_robot(name)
+    for j, joint in enumerate(robot.joint_names):
+        group = robot._group(joint)
+        wn = group.natural_frequency
+        assert robot.kp[j] == pytest.approx(group.armature * wn ** 2, rel=1e-12)
+        assert robot.kv[j] == pytest.approx(2.0 * group.damping_ratio * group.armature * wn, rel=1e-12)
+    model = robot.mj_spec(Terrain(), meshes=False).compile()
+    data = mujoco.MjData(model)
+    data.qpos[:] = robot.standing_qpos(Terrain())
+    mujoco.mj_forward(model, data)
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, M)
+    dof = model.jnt_dofadr[model.actuator_trnid[:, 0]]
+    wn_dt = np.sqrt(robot.kp / np.diag(M)[dof]) * model.opt.timestep
+    assert np.all(np.diag(M)[dof] >= robot.armature)
+    assert wn_dt.max() < 2.0, robot.joint_names[int(np.argmax(wn_dt))]
+    assert wn_dt.max() < 0.65  # measured: TALOS at most 0.30, G1 0.58 (the ankle roll on its light link)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from tools.cli import lateral_sway
-from tools.run import run_point_mass
+from tools.loop import run_scenario
 from tools.scenario import load
 
 CP_TOLERANCE = {1: 1e-3, 2: 1e-3, 3: 5e-3, 4: 5e-3}  # [m]
@@ -12,7 +12,7 @@ CP_TOLERANCE = {1: 1e-3, 2: 1e-3, 3: 5e-3, 4: 5e-3}  # [m]
 
 @pytest.fixture(scope="module")
 def foot_guided_runs(scenarios_dir):
-    return {c: run_point_mass(load(scenarios_dir / f"paper_case_{c}.toml")) for c in (1, 2, 3, 4)}
+    return {c: run_scenario(load(scenarios_dir / f"paper_case_{c}.toml")) for c in (1, 2, 3, 4)}
 
 
 @pytest.mark.parametrize("case", [1, 2, 3, 4])
@@ -52,5 +52,5 @@ def test_paper_observation_sway(foot_guided_runs):
 
 @pytest.mark.parametrize("case", [1, 2])
 def test_preview_control_completes_cases_1_and_2(scenarios_dir, case):
-    r = run_point_mass(load(scenarios_dir / f"paper_case_{case}.toml"), "preview")
+    r = run_scenario(load(scenarios_dir / f"paper_case_{case}.toml"), "preview")
     assert r.completed and len(r.walker.landings) == 4

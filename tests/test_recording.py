@@ -53,16 +53,26 @@ def test_recording_holds_the_expected_entities_and_rows(case4):
 
 
 def _payload(path):
-    """Every chunk's data, less what carries wall-clock time (row ids, log_time, the recording start)."""
-    out = []
+    """Every entity's data, less what carries wall-clock time (row ids, log_time, the recording start), its
+    chunks concatenated in time order (how rerun's batcher splits them into chunks depends on the wall clock)."""
+    tables = {}
     for c in _chunks(path):
         if c.entity_path == "/__properties":  # recording start time: wall clock
             continue
         batch = c.to_record_batch()
         wall_clock = ("RowId", "row_id", "log_time", "log_tick")
         keep = [i for i, f in enumerate(batch.schema) if not any(w in f.name for w in wall_clock)]
-        out.append((c.entity_path, c.is_static, pa.Table.from_batches([batch]).select(keep)))
-    return sorted(out, key=lambda x: (x[0], x[1], x[2].num_rows))
+        table = pa.Table.from_batches([batch]).select(keep)
+        for column in table.column_names:  # one table per component: chunks may hold different sets
+            part = table.select([n for n in table.column_names if n == column or n == "sim_time"])
+            tables.setdefault((c.entity_path, c.is_static, column), []).append(part)
+    out = []
+    for key, parts in sorted(tables.items()):
+        merged = pa.concat_tables(parts, promote_options="permissive")
+        if "sim_time" in merged.column_names:
+            merged = merged.sort_by("sim_time")
+        out.append((key, merged))
+    return out
 
 
 def test_same_scenario_and_seed_same_result(case4):
@@ -74,9 +84,9 @@ def test_same_scenario_and_seed_same_result(case4):
     assert sa == sb
     pa_, pb_ = _payload(a / "recording.rrd"), _payload(b / "recording.rrd")
     assert len(pa_) == len(pb_)
-    for (ea, sta, ta), (eb, stb, tb) in zip(pa_, pb_):
-        assert (ea, sta) == (eb, stb)
-        assert ta.equals(tb), ea
+    for (ka, ta), (kb, tb) in zip(pa_, pb_):
+        assert ka == kb
+        assert ta.equals(tb), ka
 
 
 def test_another_seed_changes_the_noise(tmp_path, scenarios_dir):

@@ -1,5 +1,6 @@
-"""`footguided bench`: medians of the law, of one preview-control step, of a whole point-mass tick, and the
-point-mass real-time factor. A benchmark, not a test: it asserts nothing."""
+"""`footguided bench`: medians of the law, of one preview-control step, of a whole point-mass tick, the
+point-mass real-time factor, and per robot a full-body 10-step walk (recording on): per-stage medians and p99
+and the ratio of the tick to a bare mj_step of the same standing model. A benchmark, not a test."""
 
 from __future__ import annotations
 
@@ -25,7 +26,7 @@ def _median_us(fn, repeat: int) -> float:
     return float(np.median(samples)) / 1e3
 
 
-def main(repeat: int = 20000) -> int:
+def main(repeat: int = 20000, robots=("talos", "g1")) -> int:
     zeta = math.sqrt(9.8 / 0.3)
     p, v = np.array([0.01, -0.02]), np.array([0.1, 0.2])
     pivot, landing = np.array([0.0, -0.05]), np.array([0.12, 0.02])
@@ -40,12 +41,12 @@ def main(repeat: int = 20000) -> int:
     rows.append(("preview control step (1.6 s preview)", _median_us(
         lambda: pc.step(p, v, np.zeros(2), window), repeat)))
 
-    from tools.run import run_point_mass
+    from tools.loop import run_scenario
     from tools.scenario import load
 
     ticks, rtf = [], []
     for _ in range(5):
-        r = run_point_mass(load(SCENARIOS / "paper_case_1.toml"))
+        r = run_scenario(load(SCENARIOS / "paper_case_1.toml"))
         ticks.append(np.median(r.stage_ns["total"]) / 1e3)
         rtf.append(r.trace.n * r.scenario.dt / r.wall_time)
     rows.append(("point-mass tick, whole (paper case I)", float(np.median(ticks))))
@@ -53,4 +54,57 @@ def main(repeat: int = 20000) -> int:
     for name, us in rows:
         print(f"{name:42s} {us:12.2f}")
     print(f"point-mass real-time factor (paper case I, median of 5 runs): {np.median(rtf):.1f}x")
+    for robot in robots:
+        full_body(SCENARIOS / f"{robot}_flat.toml")
     return 0
+
+
+def bare_step_us(model, data, repeat: int = 3000) -> float:
+    """Median [us] of one bare mj_step of `model` from the state in `data` (copied; the actuators hold their
+    targets): the physics floor a tick is measured against."""
+    import mujoco
+
+    d = mujoco.MjData(model)
+    d.qpos[:], d.qvel[:], d.ctrl[:] = data.qpos, data.qvel, data.ctrl
+    mujoco.mj_forward(model, d)
+    qpos, qvel = d.qpos.copy(), d.qvel.copy()
+    clock = time.perf_counter_ns
+    samples = np.empty(repeat)
+    for i in range(repeat):
+        if i % 500 == 0:  # stay near the standing state
+            d.qpos[:], d.qvel[:] = qpos, qvel
+        t0 = clock()
+        mujoco.mj_step(model, d)
+        samples[i] = clock() - t0
+    return float(np.median(samples)) / 1e3
+
+
+def full_body(path: Path) -> None:
+    """A full-body walk with its recording written (to a temporary file): per-stage median and p99 of the tick,
+    and the ratio of the tick to a bare mj_step of the same standing model, measured in the same process."""
+    import tempfile
+
+    import rerun as rr
+
+    from tools.full_body_recording import RobotEntities
+    from tools.loop import build, run
+    from tools.recording import Recording
+    from tools.scenario import load
+
+    sc = load(path)
+    setup = build(sc)
+    floor = bare_step_us(setup.plant.model, setup.plant.mj.data)
+    with tempfile.TemporaryDirectory() as tmp:
+        rec = Recording([rr.FileSink(str(Path(tmp) / "bench.rrd"))], "bench", sc.terrain, setup.walker.params.sole,
+                        RobotEntities(setup.plant.model, setup.plant.bodies))
+        result = run(setup, observer=rec)
+        rec.close(result)
+    setup.plant.close()
+    print(f"\n{sc.name}: {len(result.walker.landings)} steps, completed {result.completed}, "
+          f"{result.trace.n} ticks, recording on")
+    print(f"{'stage':14s} {'median [us]':>12s} {'p99 [us]':>10s}")
+    for name, ns in result.stage_ns.items():
+        print(f"{name:14s} {np.median(ns) / 1e3:12.2f} {np.percentile(ns, 99) / 1e3:10.2f}")
+    tick = float(np.median(result.stage_ns["total"])) / 1e3
+    print(f"bare mj_step of the standing model: {floor:.2f} us; tick / mj_step = {tick / floor:.2f}; "
+          f"real-time factor of the loop {result.trace.n * sc.dt / result.wall_time:.1f}x")

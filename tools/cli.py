@@ -1,13 +1,16 @@
 """`footguided`: run a scenario, reproduce the paper's four cases, benchmark, export MJCF.
 
 Exit codes: 0 the plan was completed and the robot is at rest, standing; 1 it fell or did not complete;
-2 bad input (one line on stderr naming the file, the key and the value).
+2 bad input (one line on stderr naming the file, the key and the value); 130 interrupted (SIGINT / SIGTERM:
+the outputs are still written).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import signal
 import sys
 import time
 from pathlib import Path
@@ -45,6 +48,10 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--no-recording", action="store_true")
     r.add_argument("--quiet", action="store_true")
     r.add_argument("--viewer", action="store_true", help="show the run live in MuJoCo's passive viewer")
+    r.add_argument("--connect", nargs="?", const="", default=None, metavar="URL",
+                   help="stream the recording live to a running rerun viewer (default URL: rerun's own)")
+    r.add_argument("--spawn", action="store_true", help="start a rerun viewer and stream the run to it")
+    r.add_argument("--serve-web", action="store_true", help="serve a rerun web viewer and stream the run to it")
 
     pp = sub.add_parser("paper", help="the paper's four COM-ZMP cases, their figures and recordings")
     pp.add_argument("--out", type=Path, default=Path("runs/paper"))
@@ -54,6 +61,7 @@ def _parser() -> argparse.ArgumentParser:
 
     b = sub.add_parser("bench", help="cost of the law, of preview control and of a tick (medians)")
     b.add_argument("--repeat", type=int, default=20000)
+    b.add_argument("--robots", default="talos,g1", help="full-body walks to time (comma-separated; '' for none)")
 
     e = sub.add_parser("export-mjcf", help="write the MuJoCo model of a full-body scenario as XML")
     e.add_argument("scenario", type=Path)
@@ -71,13 +79,23 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "bench":
             from tools.bench import main as bench_main
 
-            return bench_main(args.repeat)
+            return bench_main(args.repeat, _robot_list(args.robots))
         if args.command == "export-mjcf":
             return cmd_export(args)
     except (ScenarioError, BadInput) as e:
         print(f"footguided: error: {e}", file=sys.stderr)
         return 2
     return 2
+
+
+def _robot_list(text: str) -> tuple[str, ...]:
+    from models.robots import ROBOTS
+
+    names = tuple(n for n in text.split(",") if n)
+    for n in names:
+        if n not in ROBOTS:
+            raise BadInput(f"--robots: unknown robot {n!r} (valid: {', '.join(sorted(ROBOTS))}) (got {text!r})")
+    return names
 
 
 def _progress(quiet: bool, label: str):
@@ -107,27 +125,74 @@ def _progress(quiet: bool, label: str):
     return update, close
 
 
-def execute(sc, out: Path, planner: str = "foot_guided", seed: int = 0, duration: float | None = None,
-            recording: bool = True, quiet: bool = True, viewer: bool = False):
-    """Run a scenario and write summary.json, loci.png and recording.rrd in `out`; returns (result, summary)."""
-    from tools import figures, summary as summ
-    from tools.run import run_scenario
-
-    if duration is not None and not duration > 0:
-        raise BadInput(f"--duration: must be > 0 s (got {duration!r})")
-    if viewer and sc.is_point_mass:
-        raise BadInput(f"--viewer: the point mass has no MuJoCo scene to show; open {out / 'recording.rrd'} "
-                       f"with rerun instead (got robot {sc.robot!r})")
-    if planner == "preview" and not sc.is_point_mass:
-        raise BadInput(f"{sc.path}: robot: preview control runs on the point mass only; driving the full-body "
-                       f"controller with its COM pattern is not implemented (got {sc.robot!r})")
-    if planner == "preview" and sc.walk.steps is None:
-        raise BadInput(f"{sc.path}: walk.goal: preview control needs a footstep list (got {list(sc.walk.goal)!r})")
-    out.mkdir(parents=True, exist_ok=True)
-    update, close = _progress(quiet, sc.name)
+def check_output_dir(out: Path) -> None:
+    """Create `out` and make sure every output can be written there, before any simulation (BadInput)."""
     try:
-        result = run_scenario(sc, planner, seed, duration, update, viewer=viewer)
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".footguided-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as e:
+        raise BadInput(f"--out: cannot write there ({e.strerror or e}) (got {str(out)!r})") from None
+    for name in OUTPUTS:
+        if (out / name).is_dir():
+            raise BadInput(f"--out: {name} there is a directory (got {str(out / name)!r})")
+
+
+OUTPUTS = ("summary.json", "recording.rrd", "loci.png")
+
+
+class _Signals:
+    """SIGINT / SIGTERM set the stop request (the loop stops at the current tick) instead of raising."""
+
+    def __init__(self, stop):
+        self.stop = stop
+        self.saved = {}
+
+    def __enter__(self):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self.saved[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        self.stop.reason = signal.Signals(signum).name
+
+    def __exit__(self, *exc):
+        for sig, handler in self.saved.items():
+            signal.signal(sig, handler)
+        return False
+
+
+def execute(sc, out: Path, planner: str = "foot_guided", seed: int = 0, duration: float | None = None,
+            recording: bool = True, quiet: bool = True, viewer: bool = False, live=None, stop=None):
+    """Run a scenario and write summary.json, loci.png and recording.rrd in `out` (also after a fall or an
+    interruption); returns (result, summary). live: extra rerun sinks (a viewer to stream to)."""
+    from tools import figures, summary as summ
+    from tools.loop import StopRequest, build, run
+
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise BadInput(f"--duration: must be a finite number of seconds > 0 (got {duration!r})")
+    check_output_dir(out)
+    setup = build(sc, planner, seed, duration, viewer)
+    rec = None
+    sinks = []
+    if recording or live:
+        from tools import recording as rec_module
+
+        sinks = ([rec_module.rr.FileSink(str(out / "recording.rrd"))] if recording else []) + list(live or [])
+        robot = None
+        if not sc.is_point_mass:
+            from tools.full_body_recording import RobotEntities
+
+            robot = RobotEntities(setup.plant.model, setup.plant.bodies)
+        rec = rec_module.Recording(sinks, f"{sc.name}-{planner}-{seed}", sc.terrain, setup.walker.params.sole, robot)
+    update, close = _progress(quiet, sc.name)
+    stop = stop if stop is not None else StopRequest()
+    try:
+        with _Signals(stop):
+            result = run(setup, update, rec, stop)
     finally:
+        setup.plant.close()
         if close is not None:
             close()
     summary = summ.summarise(result)
@@ -136,22 +201,34 @@ def execute(sc, out: Path, planner: str = "foot_guided", seed: int = 0, duration
         figures.loci_figure(result, out / "loci.png")
     else:
         figures.terrain_figure(result, out / "loci.png")
-    if recording:
-        from tools import recording as rec
-
-        rec.write(result, out / "recording.rrd", sole=result.walker.params.sole,
-                  extra_logger=result.extra_logger)
+    if rec is not None:
+        rec.close(result)
     return result, summary
 
 
 def cmd_run(args) -> int:
     sc = load(args.scenario)
     out = args.out if args.out is not None else Path("runs") / sc.name
+    live = _live_sinks(args)
     result, summary = execute(sc, out, args.planner, args.seed, args.duration, not args.no_recording,
-                              args.quiet, args.viewer)
+                              args.quiet, args.viewer, live)
     if not args.quiet:
         print(_one_line(summary), file=sys.stderr)
+    if result.stop_reason == "interrupted":
+        return 130
     return 0 if result.completed else 1
+
+
+def _live_sinks(args) -> list:
+    """Rerun sinks for live streaming (--connect [URL], --spawn, --serve-web); [] when headless."""
+    if args.connect is None and not args.spawn and not args.serve_web:
+        return []
+    from tools.recording import sinks
+
+    try:
+        return sinks(connect=args.connect, spawn=args.spawn, serve_web=args.serve_web)
+    except Exception as e:  # rerun raises its own errors for a missing viewer executable or a bad URL
+        raise BadInput(f"--connect/--spawn/--serve-web: {type(e).__name__}: {e}") from None
 
 
 def _one_line(s: dict) -> str:
@@ -207,7 +284,8 @@ def cmd_export(args) -> int:
     sc = load(args.scenario)
     if sc.is_point_mass:
         raise BadInput(f"{sc.path}: robot: export-mjcf needs a full-body robot (got {sc.robot!r})")
-    from tools.plants.mujoco_plant import export_mjcf
+    check_output_dir(args.out.parent)
+    from tools.plants.full_body import export_mjcf
 
     export_mjcf(sc, args.out)
     return 0

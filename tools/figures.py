@@ -13,7 +13,7 @@ from matplotlib.patches import Polygon, Rectangle  # noqa: E402
 import numpy as np  # noqa: E402
 
 from controller.support import Side, SupportRegion  # noqa: E402
-from tools.run import RunResult  # noqa: E402
+from tools.loop import RunResult  # noqa: E402
 
 STYLE = {"com": dict(color="tab:red", lw=1.6, label="COM"),
          "zmp_desired": dict(color="tab:blue", lw=0.9, label="desired ZMP"),

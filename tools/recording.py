@@ -1,30 +1,42 @@
-"""The run's rerun recording (.rrd), written headless with a default blueprint.
+"""The run's rerun recording: written to a .rrd file, streamed live to a viewer, or both, while the run goes on.
 
-Per-tick signals go out as columns (`rr.send_columns`, ~2 us a tick) from the run's `Trace`, not as one
-`rr.log` per entity per tick (~58 us a call). Timeline `sim_time` [s] counts from the plan start.
+`Recording` is the loop's observer: every `tools.loop.CHUNK` ticks it sends the new trace rows as columns
+(`rr.send_columns`, ~2 us a tick), never one `rr.log` per entity per tick (~58 us a call). Static data (the
+terrain, the robot's meshes) goes out once at the start, the whole loci at the end. Timeline `sim_time` [s]
+counts from the plan start. Sinks: a `rr.FileSink` (the .rrd), a `rr.GrpcSink` (a running viewer: `--connect`,
+`--spawn`), a `rr.GrpcServerSink` (`--serve-web`).
 
 Entities: world/terrain (static), world/com, world/capture_point, world/zmp/desired, world/zmp/actual,
 world/feet/{left,right} (sole boxes), world/support (polygon, at phase changes), world/tractor/path (at each
-lift-off), world/tractor/point, world/swing_ref, world/loci/* (whole paths, static), world/plan/footholds (online
-allocation: the footholds decided so far), events (text log),
-plots/{x,y}/* and plots/remaining_time (time series). Plants may add their own entities (`extra_logger`).
+lift-off), world/tractor/point, world/swing_ref, world/loci/* (whole paths, static, at the end),
+world/plan/footholds (online allocation: the footholds decided so far), events (text log),
+plots/{x,y}/* and plots/remaining_time (time series); a full-body plant adds its own
+(tools.full_body_recording).
 """
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
 from controller.support import Side, SupportRegion
-from tools.run import RunResult
+from controller.types import EventKind, Phase
 
 TIMELINE = "sim_time"
+APPLICATION_ID = "footguided"
 COLORS = {"com": [230, 80, 60], "capture_point": [240, 180, 30], "zmp_desired": [40, 120, 230],
           "zmp_actual": [40, 200, 120], "left": [200, 60, 200], "right": [60, 200, 200],
           "tractor": [250, 130, 0], "support": [120, 120, 255], "swing_ref": [250, 220, 120]}
+EVENT_LEVELS = {EventKind.EXTENSION: "WARN", EventKind.EXTENSION_FAILED: "ERROR", EventKind.FALL: "ERROR",
+                EventKind.EDGE_CONTACT: "WARN", EventKind.LANDING_MODIFIED: "WARN", EventKind.INTERRUPTED: "WARN"}
+# name, trace signal, colour, radius [m]
+POINTS = (("world/com", "com", "com", 0.01), ("world/capture_point", None, "capture_point", 0.006),
+          ("world/zmp/desired", "zmp_desired", "zmp_desired", 0.006),
+          ("world/zmp/actual", "zmp_actual", "zmp_actual", 0.004),
+          ("world/tractor/point", "tractor", "tractor", 0.008), ("world/swing_ref", "swing_ref", "swing_ref", 0.004))
+SERIES = (("com", "com", "COM"), ("capture_point", "cp", "CP"), ("zmp_desired", "zmp_desired", "desired ZMP"),
+          ("zmp_actual", "zmp_actual", "actual ZMP"))
 
 
 def blueprint() -> rrb.Blueprint:
@@ -43,72 +55,132 @@ def blueprint() -> rrb.Blueprint:
     )
 
 
-def _index(times: np.ndarray) -> list:
-    return [rr.TimeColumn(TIMELINE, duration=times)]
-
-
-def _points(path: str, times: np.ndarray, xyz: np.ndarray, color, radius: float = 0.006) -> None:
-    valid = np.all(np.isfinite(xyz), axis=1)
-    if not valid.any():
-        return
-    rr.log(path, rr.Points3D.from_fields(colors=[color], radii=[radius]), static=True)
-    rr.send_columns(path, indexes=_index(times[valid]), columns=rr.Points3D.columns(positions=xyz[valid]))
-
-
-def _scalars(path: str, times: np.ndarray, values: np.ndarray, name: str, color) -> None:
-    rr.log(path, rr.SeriesLines(names=[name], colors=[color]), static=True)
-    rr.send_columns(path, indexes=_index(times), columns=rr.Scalars.columns(scalars=values))
-
-
 def _polygon(xy: np.ndarray, z: float) -> np.ndarray:
     closed = np.vstack([xy, xy[:1]])
     return np.column_stack([closed, np.full(len(closed), z + 1e-3)])
 
 
-def write(result: RunResult, path: Path, sole=None, extra_logger=None, application_id: str = "footguided") -> None:
-    """Write the recording of `result` to `path`; sole: SoleShape for the sole boxes (point mass)."""
-    rec = rr.RecordingStream(application_id, recording_id=f"{result.scenario.name}-{result.planner}-{result.seed}")
-    rec.save(str(path), default_blueprint=blueprint())
-    with rec:
-        _write(result, sole, extra_logger)
-    rec.flush()
-    rec.disconnect()
+class Recording:
+    """A recording of one run. sinks: rerun sinks (rr.FileSink(path), rr.GrpcSink(url), ...); sole: the
+    SoleShape drawn as the feet; robot: a tools.full_body_recording.RobotEntities or None."""
 
-
-def _write(result: RunResult, sole, extra_logger) -> None:
-    sc, tr, w = result.scenario, result.trace, result.walker
-    t = tr.time
-    rr.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    _terrain(sc.terrain)
-    if tr.n == 0:
-        return
-    _points("world/com", t, tr["com"], COLORS["com"], 0.01)
-    cp = np.column_stack([tr["cp"], tr["zmp_desired"][:, 2]])
-    _points("world/capture_point", t, cp, COLORS["capture_point"])
-    _points("world/zmp/desired", t, tr["zmp_desired"], COLORS["zmp_desired"])
-    _points("world/zmp/actual", t, tr["zmp_actual"], COLORS["zmp_actual"], 0.004)
-    _points("world/tractor/point", t, tr["tractor"], COLORS["tractor"], 0.008)
-    _points("world/swing_ref", t, tr["swing_ref"], COLORS["swing_ref"], 0.004)
-    for name, xyz, color in (("com", tr["com"], "com"), ("zmp_desired", tr["zmp_desired"], "zmp_desired"),
-                             ("zmp_actual", tr["zmp_actual"], "zmp_actual"),
-                             ("left_foot", tr["left_foot"], "left"), ("right_foot", tr["right_foot"], "right")):
-        rr.log(f"world/loci/{name}", rr.LineStrips3D([xyz], colors=[COLORS[color]], radii=[0.002]), static=True)
-    if sole is not None:
+    def __init__(self, sinks: list, recording_id: str, terrain, sole, robot=None):
+        self.stream = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
+        self.stream.set_sinks(*sinks, default_blueprint=blueprint())
+        self.sole = sole
+        self.robot = robot
+        self._rows = 0  # trace rows sent
+        self._events = 0  # walker events sent
+        self._footholds: list = []
+        self._support_key = None
+        rec = self.stream
+        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        _terrain(rec, terrain)
+        for path, _, color, radius in POINTS:
+            rec.log(path, rr.Points3D.from_fields(colors=[COLORS[color]], radii=[radius]), static=True)
         for side in Side:
-            _soles(f"world/feet/{side.value}", t, tr.foot(side), sole, COLORS[side.value])
-    for axis, i in (("x", 0), ("y", 1)):
-        _scalars(f"plots/{axis}/com", t, tr["com"][:, i], f"COM {axis}", COLORS["com"])
-        _scalars(f"plots/{axis}/capture_point", t, tr["cp"][:, i], f"CP {axis}", COLORS["capture_point"])
-        _scalars(f"plots/{axis}/zmp_desired", t, tr["zmp_desired"][:, i], f"desired ZMP {axis}", COLORS["zmp_desired"])
-        _scalars(f"plots/{axis}/zmp_actual", t, tr["zmp_actual"][:, i], f"actual ZMP {axis}", COLORS["zmp_actual"])
-    _scalars("plots/remaining_time", t, tr["remaining_time"][:, 0], "T", COLORS["tractor"])
-    _support_changes(result)
-    _events(result)
-    if extra_logger is not None:
-        extra_logger(result)
+            rec.log(f"world/feet/{side.value}", rr.Boxes3D.from_fields(
+                half_sizes=[[0.5 * sole.length, 0.5 * sole.width, 0.002]], colors=[COLORS[side.value]]),
+                static=True)
+        for axis in ("x", "y"):
+            for name, _, label in SERIES:
+                rec.log(f"plots/{axis}/{name}", rr.SeriesLines(names=[f"{label} {axis}"], colors=[COLORS[name]]),
+                        static=True)
+        rec.log("plots/remaining_time", rr.SeriesLines(names=["T"], colors=[COLORS["tractor"]]), static=True)
+        if robot is not None:
+            robot.begin(rec)
+
+    def __call__(self, trace, walker) -> None:
+        """The loop's observer: send what is new since the last call."""
+        self._send_rows(trace)
+        self._send_events(walker, trace.dt)
+
+    def close(self, result) -> None:
+        """The last rows and events, the whole loci (static); then the file footer / the stream's end."""
+        tr, rec = result.trace, self.stream
+        self._send_rows(tr)
+        self._send_events(result.walker, tr.dt)
+        for name, signal, color in (("com", "com", "com"), ("zmp_desired", "zmp_desired", "zmp_desired"),
+                                    ("zmp_actual", "zmp_actual", "zmp_actual"),
+                                    ("left_foot", "left_foot", "left"), ("right_foot", "right_foot", "right")):
+            if tr.n:
+                rec.log(f"world/loci/{name}", rr.LineStrips3D([tr[signal]], colors=[COLORS[color]], radii=[0.002]),
+                       static=True)
+        self.stream.flush()
+        self.stream.disconnect()
+
+    # ---- per-tick columns -------------------------------------------------------------------------
+    def _send_rows(self, trace) -> None:
+        a, b = self._rows, trace.n
+        if b <= a:
+            return
+        d, rec = trace.data, self.stream
+        t = np.arange(a, b) * trace.dt
+        for path, signal, _, _ in POINTS:
+            xyz = d[signal][a:b] if signal is not None else np.column_stack([d["cp"][a:b], d["zmp_desired"][a:b, 2]])
+            _points(rec, path, t, xyz)
+        for side in Side:
+            center = d[f"{side.value}_foot"][a:b].copy()
+            center[:, 0] += 0.5 * (self.sole.toe_from_point - self.sole.heel_to_point)
+            center[:, 2] += 0.002
+            rec.send_columns(f"world/feet/{side.value}", indexes=_index(t), columns=rr.Boxes3D.columns(centers=center))
+        for axis, i in (("x", 0), ("y", 1)):
+            for name, signal, _ in SERIES:
+                rec.send_columns(f"plots/{axis}/{name}", indexes=_index(t),
+                                columns=rr.Scalars.columns(scalars=d[signal][a:b, i]))
+        rec.send_columns("plots/remaining_time", indexes=_index(t),
+                        columns=rr.Scalars.columns(scalars=d["remaining_time"][a:b, 0]))
+        self._support_changes(trace, a, b)
+        if self.robot is not None:
+            self.robot.send(trace, a, b)
+        self._rows = b
+
+    def _support_changes(self, trace, a: int, b: int) -> None:
+        """The support polygon, logged whenever the phase or the swing foot changes (a handful of rr.log calls)."""
+        d, rec = trace.data, self.stream
+        single = Phase.SINGLE_SUPPORT.index
+        key = d["phase"][a:b, 0] * 3.0 + d["swing"][a:b, 0]
+        previous = np.concatenate([[self._support_key if self._support_key is not None else -10.0], key[:-1]])
+        for i in np.flatnonzero(key != previous):
+            k = a + int(i)
+            feet = {Side.LEFT: d["left_foot"][k], Side.RIGHT: d["right_foot"][k]}
+            swing = int(d["swing"][k, 0])
+            down = [feet[s] for j, s in enumerate((Side.LEFT, Side.RIGHT))
+                    if not (d["phase"][k, 0] == single and swing == j)]
+            region = SupportRegion.of_soles(self.sole, down)
+            z = float(np.mean([p[2] for p in down]))
+            rec.set_time(TIMELINE, duration=k * trace.dt)
+            rec.log("world/support", rr.LineStrips3D([_polygon(region.vertices, z)], colors=[COLORS["support"]],
+                                                    radii=[0.002]))
+        self._support_key = float(key[-1])
+
+    def _send_events(self, walker, dt: float) -> None:
+        events, rec = walker.events[self._events:], self.stream
+        for e in events:
+            rec.set_time(TIMELINE, duration=e.tick * dt)
+            rec.log("events", rr.TextLog(e.text, level=EVENT_LEVELS.get(e.kind, "INFO")))
+            if e.kind is EventKind.LIFT_OFF and e.data.get("path") is not None:
+                rec.log("world/tractor/path", rr.LineStrips3D([e.data["path"]], colors=[COLORS["tractor"]],
+                                                             radii=[0.002]))
+            elif e.kind is EventKind.LANDING:
+                rec.log("world/tractor/path", rr.Clear(recursive=False))
+            elif e.kind is EventKind.FOOTSTEP:  # online allocation: the footholds decided so far
+                self._footholds.append(e.data["at"])
+                rec.log("world/plan/footholds", rr.Points3D(self._footholds, colors=[COLORS["support"]], radii=[0.012]))
+        self._events += len(events)
 
 
-def _terrain(terrain) -> None:
+def _index(times: np.ndarray) -> list:
+    return [rr.TimeColumn(TIMELINE, duration=times)]
+
+
+def _points(rec, path: str, times: np.ndarray, xyz: np.ndarray) -> None:
+    valid = np.all(np.isfinite(xyz), axis=1)
+    if valid.any():
+        rec.send_columns(path, indexes=_index(times[valid]), columns=rr.Points3D.columns(positions=xyz[valid]))
+
+
+def _terrain(rec, terrain) -> None:
     edges = list(terrain.edges_x())
     if terrain.kind == "flat" or not edges:
         return
@@ -120,62 +192,23 @@ def _terrain(terrain) -> None:
             centers.append([0.5 * (x0 + x1), 0.0, 0.5 * h])
             halves.append([0.5 * (x1 - x0), 0.5 * terrain.width, 0.5 * h])
     if centers:
-        rr.log("world/terrain", rr.Boxes3D(centers=centers, half_sizes=halves, colors=[[150, 150, 160]],
+        rec.log("world/terrain", rr.Boxes3D(centers=centers, half_sizes=halves, colors=[[150, 150, 160]],
                                            fill_mode="solid"), static=True)
 
 
-def _soles(path: str, t: np.ndarray, foot: np.ndarray, sole, color) -> None:
-    center = foot.copy()
-    center[:, 0] += 0.5 * (sole.toe_from_point - sole.heel_to_point)
-    center[:, 2] += 0.002
-    rr.log(path, rr.Boxes3D.from_fields(half_sizes=[[0.5 * sole.length, 0.5 * sole.width, 0.002]],
-                                        colors=[color]), static=True)
-    rr.send_columns(path, indexes=_index(t), columns=rr.Boxes3D.columns(centers=center))
-
-
-def _support_changes(result: RunResult) -> None:
-    """The support polygon, logged whenever the phase or a foot changes (a handful of rr.log calls)."""
-    tr, w = result.trace, result.walker
-    phase = tr["phase"][:, 0]
-    key = phase * 3.0 + tr["swing"][:, 0]  # the support changes with the phase or the swing foot
-    changes = np.flatnonzero(np.diff(key, prepend=-10.0) != 0.0)
-    sole = w.params.sole
-    for k in changes:
-        feet = {Side.LEFT: tr["left_foot"][k], Side.RIGHT: tr["right_foot"][k]}
-        swing = int(tr["swing"][k, 0])
-        down = [feet[s] for i, s in enumerate((Side.LEFT, Side.RIGHT)) if not (phase[k] == 1 and swing == i)]
-        region = SupportRegion.of_soles(sole, down)
-        z = float(np.mean([p[2] for p in down]))
-        rr.set_time(TIMELINE, duration=k * tr.dt)
-        rr.log("world/support", rr.LineStrips3D([_polygon(region.vertices, z)], colors=[COLORS["support"]],
-                                                radii=[0.002]))
-
-
-def _events(result: RunResult) -> None:
-    dt = result.trace.dt
-    levels = {"landing": "INFO", "lift_off": "INFO", "extension": "WARN", "extension_failed": "ERROR",
-              "fall": "ERROR", "touchdown": "INFO", "edge_contact": "WARN"}
-    paths = []
-    for e in result.walker.events:
-        rr.set_time(TIMELINE, duration=e.tick * dt)
-        rr.log("events", rr.TextLog(e.text, level=levels.get(e.kind, "INFO")))
-        if e.kind == "lift_off" and e.data.get("path") is not None:
-            paths.append(e)
-        elif e.kind == "landing":
-            paths.append(e)
-    decided = []  # online allocation: the footholds decided so far, shown as they are decided
-    for e in result.walker.events:
-        if e.kind == "footstep":
-            decided.append(e.data["at"])
-            rr.set_time(TIMELINE, duration=e.tick * dt)
-            rr.log("world/plan/footholds", rr.Points3D(decided, colors=[COLORS["support"]], radii=[0.012]))
-    for e in paths:  # the tractor's path from each lift-off to its landing
-        rr.set_time(TIMELINE, duration=e.tick * dt)
-        if e.kind == "landing":
-            rr.log("world/tractor/path", rr.Clear(recursive=False))
-        else:
-            rr.log("world/tractor/path", rr.LineStrips3D([e.data["path"]], colors=[COLORS["tractor"]],
-                                                         radii=[0.002]))
-    if result.fall_reason is not None:
-        rr.set_time(TIMELINE, duration=max(result.trace.n - 1, 0) * dt)
-        rr.log("events", rr.TextLog(f"fell: {result.fall_reason}", level="ERROR"))
+def sinks(path=None, connect: str | None = None, spawn: bool = False, serve_web: bool = False) -> list:
+    """The rerun sinks of a run: the .rrd file (path), a running viewer (connect: its URL, "" for rerun's
+    default), a viewer started now (spawn), a web viewer served from this process (serve_web)."""
+    out = []
+    if path is not None:
+        out.append(rr.FileSink(str(path)))
+    if spawn:
+        rr.spawn(connect=False)  # a viewer process listening on rerun's default port
+        out.append(rr.GrpcSink())
+    if connect is not None:
+        out.append(rr.GrpcSink(connect or None))
+    if serve_web:
+        server = rr.GrpcServerSink()
+        out.append(server)
+        rr.serve_web_viewer(connect_to=server.get_uri() if hasattr(server, "get_uri") else None)
+    return out

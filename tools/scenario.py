@@ -15,20 +15,20 @@ import numpy as np
 
 from controller.support import Side, SoleShape, SupportRegion
 from controller.types import Footstep
-from models.robots import ROBOTS as ROBOT_SPECS
+from models.robots import PROFILES
 from models.terrain import Block, Terrain
 
-FULL_BODY = tuple(ROBOT_SPECS)  # every robot of models.robots.ROBOTS
-ROBOTS = ("point-mass",) + FULL_BODY
+ROBOTS = tuple(sorted(PROFILES))  # every profile of models/: the point mass and the humanoids
+FULL_BODY = tuple(name for name in ROBOTS if PROFILES[name].is_full_body)
 DEFAULT_SOLE = SoleShape(0.09, 0.06, 0.04)
 DEFAULT_MASS = 6.0  # [kg] point mass, only used to turn pushes into accelerations
-MAX_STEP_LENGTH = {"point-mass": 1.0, "talos": 0.45, "g1": 0.35}  # [m] pivot foot to landing point
-DEFAULT_MAX_STEP_LENGTH = 0.4  # [m] for a robot not listed above
 
 
 def max_step_length(robot: str) -> float:
-    """[m] the farthest a landing point may be from the pivot foot for this robot kind."""
-    return MAX_STEP_LENGTH.get(robot, DEFAULT_MAX_STEP_LENGTH)
+    """[m] the farthest a landing point may be from the pivot foot for this robot (its profile's reach)."""
+    return PROFILES[robot].gait.reach
+
+
 LANDING_HEIGHT_TOLERANCE = 1e-3  # [m] a landing point's z against the ground under it
 
 
@@ -61,7 +61,7 @@ class Initial:
 @dataclass(frozen=True)
 class Walk:
     step_duration: float  # [s]
-    swing_clearance: float = 0.02  # [m]
+    swing_clearance: float | None = None  # [m] None: the robot profile's
     steps: tuple[Footstep, ...] | None = None
     goal: tuple[float, float] | None = None  # [m]
     tractor_mass: float = 1.0  # [kg]
@@ -84,7 +84,7 @@ class Scenario:
 
     @property
     def is_point_mass(self) -> bool:
-        return self.robot == "point-mass"
+        return not PROFILES[self.robot].is_full_body
 
 
 # ---- typed readers ------------------------------------------------------------------------------------
@@ -279,7 +279,7 @@ def _walk(path: Path, table, robot: str) -> Walk:
         raise ScenarioError(f"{path}: walk: is required (got None)")
     r = _Reader(path, table, "walk")
     step_duration = r.number("step_duration", required=True, positive=True)
-    clearance = r.number("swing_clearance", 0.02, nonnegative=True)
+    clearance = r.number("swing_clearance", None, nonnegative=True)
     tractor_mass = r.number("tractor_mass", 1.0, positive=True)
     alpha = r.number("tractor_alpha", 2.0 / 3.0)
     if not 0.0 < alpha < 1.0:

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tools.run import RunResult
+from controller.types import EventKind
+from tools.loop import RunResult
 
 TIMING_KEYS = ("wall_time", "realtime_factor", "tick_us")
 
@@ -31,14 +32,15 @@ def summarise(r: RunResult) -> dict:
         "planned": _vec(l.planned), "actual": _vec(l.actual),
         "error": float(f"{l.error:.3e}"), "cp_error": float(f"{l.cp_error:.3e}"),
     } for l in w.landings]
-    events = [{"time": round(e.tick * sc.dt, 6), "kind": e.kind, "text": e.text} for e in w.events]
+    events = [{"time": round(e.tick * sc.dt, 6), "kind": e.kind.value, "text": e.text} for e in w.events]
     final_com = tr["com"][-1] if tr.n else np.full(3, np.nan)
     zmp_err = np.linalg.norm(tr["zmp_desired"][:, :2] - tr["zmp_actual"][:, :2], axis=1) if tr.n else np.zeros(0)
     out = {
         "scenario": sc.name, "robot": sc.robot, "planner": r.planner, "seed": r.seed, "dt": sc.dt,
         "sim_time": round(sim_time, 6), "wall_time": round(r.wall_time, 3),
         "realtime_factor": round(sim_time / r.wall_time, 2) if r.wall_time > 0 else None,
-        "completed": r.completed, "fell": r.fall_reason is not None, "fall_reason": r.fall_reason,
+        "completed": r.completed, "stop_reason": r.stop_reason,
+        "fell": r.fall_reason is not None, "fall_reason": r.fall_reason,
         "steps_planned": len(w.steps), "steps_landed": len(w.landings),
         "landings": landings,
         "max_zmp_outside_support": float(f"{w.max_zmp_outside_support:.3e}"),
@@ -46,8 +48,9 @@ def summarise(r: RunResult) -> dict:
         "final_com": _vec(final_com),
         "at_rest": r.at_rest, "final_cp_inside_support": r.final_cp_inside,
         "extensions": w.extension_count,
-        "landing_modifications": sum(e.kind == "landing_modified" for e in w.events),
-        "extension_failures": sum(e.kind == "extension_failed" for e in w.events),
+        "zmp_saturated_share": round(w.saturated_ticks / tr.n, 6) if tr.n else None,
+        "landing_modifications": sum(e.kind is EventKind.LANDING_MODIFIED for e in w.events),
+        "extension_failures": sum(e.kind is EventKind.EXTENSION_FAILED for e in w.events),
         "zmp_actual_vs_desired": {"mean": float(f"{zmp_err.mean():.3e}") if len(zmp_err) else None,
                                   "max": float(f"{zmp_err.max():.3e}") if len(zmp_err) else None},
         "events": events,

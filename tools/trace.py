@@ -6,8 +6,6 @@ import numpy as np
 
 from controller.support import Side
 
-PHASES = ("double_support", "single_support", "settle")
-
 # name -> width of the per-tick row
 SIGNALS = {
     "com": 3, "com_vel": 3, "cp": 2, "zmp_desired": 3, "zmp_actual": 3, "com_acc_desired": 3,

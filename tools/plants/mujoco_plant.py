@@ -1,4 +1,5 @@
-"""The MuJoCo humanoid as a plant behind the point mass's interface (measured state in, joint targets out).
+"""The MuJoCo physics of a humanoid: measured state out, actuator targets and pushes in (tools.plants.full_body
+wraps it, with the whole-body controller, behind the plant interface).
 
 One tick is split around the controller so that every measurement is consistent with the state it describes:
 
@@ -18,30 +19,19 @@ are counted as "edge contacts" (episodes), not falls.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import mujoco
 import numpy as np
 
 from controller.support import Side
 from controller.types import Estimate
 from controller.wrench import cop_on_plane
-from models.robots import FOOT_FRAMES, SOLE_GEOMS, RobotModel, load_robot
+from models.robots import FOOT_FRAMES, SOLE_GEOMS, RobotModel
 
 CONTACT_FRACTION = 0.08  # [-] of the robot weight: a foot carrying more is in contact
 FALL_HEIGHT_FRACTION = 0.6  # [-] of the standing base height
 FOOT_LATCH_TOLERANCE = 2e-3  # [m] a foot in contact moving less than this reports its touchdown point
 FALL_CHECK_TICKS = 10  # the base height is checked every this many ticks (non-finite state: every tick)
 _NAN3 = np.full(3, np.nan)
-
-
-def export_mjcf(sc, path: Path) -> None:
-    """Write the MuJoCo scene of a full-body scenario (robot with meshes on its terrain) as MJCF XML."""
-    robot = load_robot(sc.robot)
-    spec = robot.mj_spec(sc.terrain, meshes=True)
-    spec.compile()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    Path(path).write_text(spec.to_xml())
 
 
 class MujocoPlant:
@@ -55,9 +45,10 @@ class MujocoPlant:
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.dt = float(m.opt.timestep)
-        self.base_id = m.body(robot.spec.base_link).id
+        self.base_id = m.body(robot.profile.base_link).id
+        self.push_body_id = self.base_id  # the body the scenario's pushes act on
         self.site_id = {s: m.site(FOOT_FRAMES[s]).id for s in Side}
-        self.ankle_id = {s: m.body(link).id for s, link in zip(Side, robot.spec.ankle_links)}
+        self.ankle_id = {s: m.body(link).id for s, link in zip(Side, robot.profile.ankle_links)}
         self.sole_geom = {s: m.geom(SOLE_GEOMS[s]).id for s in Side}
         self.weight = float(robot.total_mass * -m.opt.gravity[2])  # [N]
         self.contact_threshold = contact_fraction * self.weight  # [N]
@@ -140,7 +131,7 @@ class MujocoPlant:
         for push in self.pushes:
             if push.active(t):
                 force += push.force
-        d.xfrc_applied[self.base_id, :3] = force
+        d.xfrc_applied[self.push_body_id, :3] = force
 
     def set_gains(self, kp: np.ndarray, kv: np.ndarray) -> None:
         """Position-actuator gains [N m/rad], [N m s/rad] (actuator order): force = kp (ctrl - q) - kv qdot."""
@@ -148,9 +139,6 @@ class MujocoPlant:
         m.actuator_gainprm[:, 0] = kp
         m.actuator_biasprm[:, 1] = -kp
         m.actuator_biasprm[:, 2] = -kv
-
-    def push_force(self) -> np.ndarray:
-        return self.data.xfrc_applied[self.base_id, :3].copy()
 
     def step(self) -> None:
         """Forces and integration (mj_step2), then the contact wrenches that acted over the tick."""

@@ -15,13 +15,17 @@ import math
 import numpy as np
 
 from controller.support import Side, SupportRegion
-from controller.types import Command, Estimate
+from controller.types import Command, Estimate, Phase
 
 
 HEIGHT_TIME_CONSTANT = 0.08  # [s]
 
 
 class PointMassPlant:
+    """The COM-ZMP model behind the plant interface (tools.plants.base.Plant)."""
+
+    trace_signals: dict[str, int] = {}
+
     def __init__(self, p_com, p_left, p_right, mass: float, sole, dt: float, terrain, disturbances=(),
                  seed: int = 0, gravity: float = 9.8):
         self.dt = dt
@@ -42,8 +46,13 @@ class PointMassPlant:
                            for i, d in enumerate(self.disturbances) if d.kind == "zmp_noise"}
         self.zmp_actual = np.array([self.p_com[0], self.p_com[1], 0.0])
         self.force = np.zeros(3)
+        self.stage_ns: dict[str, int] = {}
+        self._command: Command | None = None
 
-    def estimate(self) -> Estimate:
+    def start(self) -> None:
+        """The scenario's initial state is the state at tick 0: nothing to settle."""
+
+    def read(self) -> Estimate:
         return Estimate(self.p_com.copy(), self.v_com.copy(),
                         {s: p.copy() for s, p in self.p_foot.items()},
                         {s: v.copy() for s, v in self.v_foot.items()},
@@ -71,8 +80,12 @@ class PointMassPlant:
                 force += d.force
         return force
 
-    def apply(self, k: int, command: Command) -> None:
-        """Advance one tick [k dt, (k+1) dt) under the command."""
+    def write(self, k: int, command: Command, est: Estimate) -> None:
+        self._command = command
+
+    def step(self, k: int) -> None:
+        """Advance one tick [k dt, (k+1) dt) under the last command."""
+        command = self._command
         t = k * self.dt
         self._move_feet(command)
         support = self.support()
@@ -98,7 +111,7 @@ class PointMassPlant:
         self.zmp_actual = np.array([zmp[0], zmp[1], ground])
 
     def _move_feet(self, command: Command) -> None:
-        swing = command.swing_side if command.phase == "single_support" else None
+        swing = command.swing_side if command.phase is Phase.SINGLE_SUPPORT else None
         for side in (Side.LEFT, Side.RIGHT):
             if side is swing:
                 self.contact[side] = False
@@ -118,3 +131,15 @@ class PointMassPlant:
         if lean > self.com_height:
             return f"COM {lean:.2f} m outside the support region (more than its height)"
         return None
+
+    def record(self, trace) -> None:
+        """No signals besides the common ones."""
+
+    def observations(self) -> list[tuple]:
+        return []
+
+    def summary(self, trace) -> dict:
+        return {}
+
+    def close(self) -> None:
+        pass

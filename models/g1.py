@@ -1,0 +1,52 @@
+"""Unitree G1 (example-robot-data `g1_29dof_rev_1_0.urdf`: 29 actuated joints, 33.3 kg, ~1.23 m, sole
+0.18 x 0.06 m from its four contact spheres). Sources and measurements behind these values: models/README.md."""
+
+import math
+
+from controller.footsteps import StepLimits
+from controller.types import WbcParams
+from models.profile import GaitSettings, JointGroup, RobotProfile
+
+_HZ = 2.0 * math.pi  # [rad/s] per Hz
+
+_POSTURE = {
+    **{f"{s}_{j}_joint": v for s in ("left", "right")
+       for j, v in (("hip_pitch", -0.36), ("knee", 0.78), ("ankle_pitch", -0.41))},
+    "left_shoulder_roll_joint": 0.2, "right_shoulder_roll_joint": -0.2,
+    "left_elbow_joint": 0.6, "right_elbow_joint": 0.6,
+}  # fmt: skip
+
+PROFILE = RobotProfile(
+    name="g1",
+    steps=StepLimits(nominal_length=0.15, max_length=0.25, max_rise=0.08, edge_margin=0.03,
+                     riser_margin=0.035),
+    # From standing the desired ZMP enters the 6 cm wide pivot sole only ~0.52 s into the first step whatever T
+    # is, so the first step gets 0.5 s more for a usable swing.
+    gait=GaitSettings(reach=0.35, swing_clearance=0.04, landing_by_contact=True, touchdown_depth=0.005,
+                      min_swing_duration=0.3, first_step_extra=0.5, modify_landing=False, cp_offset=True),
+    urdf="g1_description/urdf/g1_29dof_rev_1_0.urdf",
+    base_link="pelvis",
+    ankle_links=("left_ankle_roll_link", "right_ankle_roll_link"),
+    shin_links=("left_knee_link", "right_knee_link"),
+    trunk_link="torso_link",
+    # The URDF's 4 contact spheres (r 5 mm) at x {-0.05, 0.12}, y +-0.025 / +-0.03, z -0.03:
+    sole_size=(0.18, 0.06),
+    sole_depth=0.035,
+    sole_offset_x=0.035,
+    sole_thickness=0.01,
+    foot_box=(-0.066, 0.142, 0.038, 0.02),  # ankle roll link mesh extent
+    shin_radius=0.035,
+    com_height=0.66,
+    stance_width=0.237,
+    posture=_POSTURE,
+    joint_groups=(
+        JointGroup(r"_(hip|knee)_", natural_frequency=56.0 * _HZ, damping_ratio=3.5, armature=0.02),
+        JointGroup(r"_ankle_", natural_frequency=95.0 * _HZ, damping_ratio=6.0, armature=0.007),
+        JointGroup(r"^waist_", natural_frequency=80.0 * _HZ, damping_ratio=5.0, armature=0.01),
+        JointGroup(r"_wrist_", natural_frequency=18.0 * _HZ, damping_ratio=1.1, armature=0.004),
+        JointGroup(r"_(shoulder|elbow)_", natural_frequency=44.0 * _HZ, damping_ratio=2.7, armature=0.004),
+    ),
+    wbc=WbcParams(fixed_joints=r"_(shoulder|elbow|wrist)_", ankle_joints=r"^{side}_ankle_", stance_ankle_gain=0.3,
+                  zmp_compensation_time=0.01, zmp_compensation_max=0.1, zmp_compensation_measured=1.0,
+                  com_pull_position=5.0, com_pull_velocity=5.0),
+)

@@ -1,0 +1,52 @@
+"""PAL Robotics TALOS (example-robot-data `talos_reduced_box.urdf`: 32 actuated joints, 90.3 kg, 1.67 m, box
+feet 0.21 x 0.13 m). Sources and measurements behind these values: models/README.md."""
+
+import math
+
+from controller.footsteps import StepLimits
+from controller.types import WbcParams
+from models.profile import GaitSettings, JointGroup, RobotProfile
+
+_HZ = 2.0 * math.pi  # [rad/s] per Hz
+
+# Half-sitting posture (knees bent ~0.86 rad), arms slightly abducted.
+_LEG = {"1": 0.0, "2": 0.0, "3": -0.411354, "4": 0.859395, "5": -0.448041, "6": -0.001708}
+_POSTURE = {
+    **{f"leg_{s}_{i}_joint": v for s in ("left", "right") for i, v in _LEG.items()},
+    "torso_2_joint": 0.006761,
+    "arm_left_1_joint": 0.25847, "arm_left_2_joint": 0.173046, "arm_left_4_joint": -0.525366,
+    "arm_right_1_joint": -0.25847, "arm_right_2_joint": -0.173046, "arm_right_4_joint": -0.525366,
+    "arm_left_7_joint": 0.1, "arm_right_7_joint": 0.1,
+}  # fmt: skip
+
+PROFILE = RobotProfile(
+    name="talos",
+    steps=StepLimits(nominal_length=0.25, max_length=0.32, max_rise=0.16, edge_margin=0.02,
+                     riser_margin=0.045),
+    gait=GaitSettings(reach=0.45, swing_clearance=0.04, landing_by_contact=True, touchdown_depth=0.005,
+                      min_swing_duration=0.3, modify_landing=False, cp_offset=True),
+    urdf="talos_data/robots/talos_reduced_box.urdf",
+    base_link="base_link",
+    ankle_links=("leg_left_6_link", "leg_right_6_link"),
+    shin_links=("leg_left_4_link", "leg_right_4_link"),
+    trunk_link="torso_2_link",
+    sole_size=(0.21, 0.13),  # the URDF's foot box <box size="0.21 0.13 0.02"/> at z -0.1
+    sole_depth=0.11,
+    sole_offset_x=0.0,
+    sole_thickness=0.02,
+    foot_box=(-0.116, 0.105, 0.065, -0.02),  # ankle mesh extent
+    shin_radius=0.06,
+    com_height=0.87,
+    stance_width=0.17,
+    posture=_POSTURE,
+    joint_groups=(
+        JointGroup(r"^(leg|torso)_", natural_frequency=50.0 * _HZ, damping_ratio=3.2, armature=0.1),
+        JointGroup(r"^arm_", natural_frequency=22.5 * _HZ, damping_ratio=1.4, armature=0.05),
+        JointGroup(r"^head_", natural_frequency=16.0 * _HZ, damping_ratio=1.0, armature=0.01),
+        JointGroup(r"^gripper_", natural_frequency=7.0 * _HZ, damping_ratio=0.45, armature=0.01),
+    ),
+    wbc=WbcParams(fixed_joints=r"^(arm|gripper|head)_", ankle_joints=r"^leg_{side}_[56]_joint",
+                  stance_ankle_gain=0.3, zmp_compensation_time=0.01, zmp_compensation_max=0.1,
+                  zmp_compensation_hold=0.0, zmp_compensation_reset=False, com_height_lead_down=True,
+                  com_height_lead_up=1.0),
+)

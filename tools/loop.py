@@ -1,0 +1,314 @@
+"""The one tick loop: every scenario, on every plant, with every planner, runs through `run`.
+
+The tick k (t = k dt from the plan start), in this order, each stage timed into `RunResult.stage_ns`:
+
+    estimate   est = plant.read()              the measured state (COM, velocities, feet, contacts, COP)
+    law        cmd = walker.tick(k, est)       step phase, desired ZMP and COM acceleration (eq. 9 and the
+    swing                                      extension), swing target from the virtual tractor (eqs. 29-32)
+    wbc        plant.write(k, cmd, est)        the plant's whole-body controller (full body: one placo IK
+                                               step, inverse-dynamics feed-forward) -> actuator targets
+    physics    plant.step(k)                   one tick of physics (and the contact wrenches -> COP)
+    log        trace row, plant signals, observations; every `CHUNK` ticks the observer (live recording)
+
+A run ends when the plant falls, the controller cannot continue (`ControllerError`), a stop is requested
+(SIGINT / SIGTERM: `StopRequest`), the imposed duration is over, or `SETTLE_DURATION` after the plan is done.
+Whatever was traced is kept in every case.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controller.gait import Walker
+from controller.planners import FootGuidedPlanner, PreviewPlanner, zmp_reference
+from controller.support import Side
+from controller.types import ControllerError, EventKind, Phase, WalkParams
+from models.profile import Profile
+from models.robots import PROFILES, load_robot
+from tools.scenario import Scenario, ScenarioError
+from tools.trace import Trace
+
+STAGES = ("estimate", "law", "swing", "wbc", "physics", "log", "total")
+# Preview control's ZMP reference shifts to the pivot over this fraction of each step (its double support).
+# Shorter ramps (0.2 T) make the point mass fall in Cases I and II (a lateral kick far outside the soles).
+PREVIEW_DOUBLE_SUPPORT_FRACTION = 0.35
+SETTLE_DURATION = 2.0  # [s] after the plan is done, when the scenario gives no duration
+REST_SPEED = 0.01  # [m/s] COM speed under which the robot is at rest
+CHUNK = 100  # ticks between two calls of the observer (a live recording sends its columns then)
+MAX_TICKS = 10_000_000  # a run longer than this (2.8 h at 1 ms) is refused before anything is allocated
+
+
+class StopRequest:
+    """Set `reason` (e.g. from a signal handler) to stop a run at the current tick."""
+
+    def __init__(self):
+        self.reason: str | None = None
+
+
+@dataclass
+class RunResult:
+    scenario: Scenario
+    planner: str
+    seed: int
+    trace: Trace
+    walker: Walker
+    plant: object
+    wall_time: float  # [s]
+    stage_ns: dict[str, np.ndarray]
+    fall_reason: str | None
+    stop_reason: str  # "completed" | "fell" | "interrupted" | "duration" | "not_completed"
+    at_rest: bool
+    final_cp_inside: bool
+    extra: dict = field(default_factory=dict)  # plant-specific summary entries
+
+    @property
+    def completed(self) -> bool:
+        return self.stop_reason == "completed"
+
+
+@dataclass
+class Setup:
+    """A scenario made ready to run: its plant (started), walker and planner."""
+
+    scenario: Scenario
+    profile: Profile
+    planner: str
+    seed: int
+    plant: object
+    walker: Walker
+    capacity: int  # ticks at most
+    until_settled: bool  # stop SETTLE_DURATION after the plan is done (no imposed duration)
+
+
+def walk_params(sc: Scenario, profile: Profile, sole) -> WalkParams:
+    g = profile.gait
+    clearance = sc.walk.swing_clearance if sc.walk.swing_clearance is not None else g.swing_clearance
+    return WalkParams(dt=sc.dt, step_duration=sc.walk.step_duration, swing_clearance=clearance,
+                      tractor_mass=sc.walk.tractor_mass, tractor_alpha=sc.walk.tractor_alpha, sole=sole,
+                      landing_by_contact=g.landing_by_contact, min_swing_duration=g.min_swing_duration,
+                      modify_landing=g.modify_landing, max_step_length=g.reach, touchdown_depth=g.touchdown_depth,
+                      first_step_extra=g.first_step_extra, cp_offset=g.cp_offset)
+
+
+def make_planner(name: str, sc: Scenario, params: WalkParams, zeta: float, start_feet: dict, horizon_ticks: int):
+    if name == "foot_guided":
+        return FootGuidedPlanner()
+    if name == "preview":
+        if sc.walk.steps is None:
+            raise ScenarioError(f"{sc.path}: walk.goal: preview control needs a footstep list "
+                                f"(got {list(sc.walk.goal)!r})")
+        step_ticks = int(round(params.step_duration / params.dt))
+        ref = zmp_reference(start_feet, list(sc.walk.steps), step_ticks,
+                            ramp_ticks=int(round(PREVIEW_DOUBLE_SUPPORT_FRACTION * step_ticks)),
+                            tail_ticks=horizon_ticks)
+        return PreviewPlanner(zeta, params.dt, ref)
+    raise ValueError(f"unknown planner {name!r} (foot_guided, preview)")
+
+
+def make_allocator(sc: Scenario, profile: Profile, sole, start_feet: dict):
+    """The online footstep allocator for a `walk.goal` scenario, its nominal plan checked now: an unreachable
+    goal is bad input (ScenarioError naming walk.goal)."""
+    from controller.footsteps import FootstepAllocator, FootstepError
+
+    stance = float(abs(start_feet[Side.LEFT][1] - start_feet[Side.RIGHT][1]))
+    limits = dataclasses.replace(profile.steps, stance_width=stance)
+    try:
+        allocator = FootstepAllocator(sc.terrain, sole, limits, sc.walk.goal)
+        plan = allocator.plan(start_feet)
+    except FootstepError as e:
+        raise ScenarioError(f"{sc.path}: walk.goal: {e} (got {list(sc.walk.goal)!r})") from None
+    return allocator, plan
+
+
+def max_ticks(sc: Scenario, params: WalkParams, duration: float | None, n_steps: int) -> int:
+    if duration is not None:
+        return int(round(duration / sc.dt))
+    worst = n_steps * (params.step_duration + params.first_step_extra / max(n_steps, 1) + params.max_extension) \
+        + SETTLE_DURATION + 1.0
+    return int(math.ceil(worst / sc.dt))
+
+
+def _plant(sc: Scenario, seed: int, viewer: bool):
+    """(plant, sole, start feet {Side: (3,)}) of the scenario's robot, started (settled) and read once."""
+    if sc.is_point_mass:
+        from tools.plants.point_mass import PointMassPlant
+
+        if viewer:
+            raise ScenarioError(f"--viewer: the point mass has no MuJoCo scene to show; open the recording "
+                                f"with rerun instead (got robot {sc.robot!r})")
+        ini = sc.initial
+        plant = PointMassPlant(ini.com, ini.left_foot, ini.right_foot, ini.mass, sc.sole, sc.dt, sc.terrain,
+                               sc.disturbances, seed=seed)
+        sole = sc.sole
+    else:
+        from tools.plants.full_body import FullBodyPlant, ViewerError
+
+        robot = load_robot(sc.robot)
+        try:
+            plant = FullBodyPlant(robot, sc.terrain, sc.disturbances, sc.initial.left_foot, sc.initial.right_foot,
+                                  sc.dt, viewer=viewer)
+        except ViewerError as e:
+            raise ScenarioError(str(e)) from None
+        sole = robot.sole_shape
+    plant.start()
+    return plant, sole
+
+
+def build(sc: Scenario, planner: str = "foot_guided", seed: int = 0, duration: float | None = None,
+          viewer: bool = False) -> Setup:
+    """The plant (started), the walker and the planner of a scenario. Bad input (an unreachable goal, footsteps
+    the robot cannot take, a run too long) raises ScenarioError before any tick."""
+    from tools.scenario import check_footsteps
+
+    profile = PROFILES[sc.robot]
+    duration = duration if duration is not None else sc.duration
+    plant, sole = _plant(sc, seed, viewer)
+    est0 = plant.read()
+    start_feet = {s: est0.p_world_foot[s].copy() for s in Side}
+    params = walk_params(sc, profile, sole)
+    if sc.walk.steps is not None:
+        if not sc.is_point_mass:
+            check_footsteps(sc, sole, start_feet)  # reach and overlap with the model's soles, from its feet
+        allocator, plan = None, list(sc.walk.steps)
+    else:
+        allocator, plan = make_allocator(sc, profile, sole, start_feet)
+    capacity = max_ticks(sc, params, duration, len(plan))
+    if capacity > MAX_TICKS:
+        raise ScenarioError(f"{sc.path}: duration: {capacity} ticks of {sc.dt} s is more than {MAX_TICKS} "
+                            f"(got {duration!r})")
+    zeta0 = math.sqrt(9.8 / (est0.p_world_com[2] - est0.p_world_foot[Side.LEFT][2]))
+    walker = Walker(list(sc.walk.steps or ()), params, make_planner(planner, sc, params, zeta0, start_feet, capacity),
+                    ground=sc.terrain, allocator=allocator)
+    return Setup(sc, profile, planner, seed, plant, walker, capacity, duration is None)
+
+
+def run_scenario(sc: Scenario, planner: str = "foot_guided", seed: int = 0, duration: float | None = None,
+                 progress=None, viewer: bool = False, observer=None, stop: StopRequest | None = None) -> RunResult:
+    """Build and run a scenario; see the module docstring."""
+    setup = build(sc, planner, seed, duration, viewer)
+    try:
+        return run(setup, progress, observer, stop)
+    finally:
+        setup.plant.close()
+
+
+def run(setup: Setup, progress=None, observer=None, stop: StopRequest | None = None) -> RunResult:
+    """Tick the setup's plant and walker until the run ends. progress(k, capacity) every 100 ticks;
+    observer(trace, walker) every CHUNK ticks and once at the end (live recording)."""
+    sc, plant, walker, capacity = setup.scenario, setup.plant, setup.walker, setup.capacity
+    trace = Trace(capacity, sc.dt, plant.trace_signals)
+    stage_ns = {name: np.zeros(capacity, dtype=np.int64) for name in STAGES + tuple(plant.stage_ns)}
+    settled = _SettleClock(sc.dt, setup.until_settled)
+    stop = stop if stop is not None else StopRequest()
+    fall, stop_reason = None, None
+    clock = time.perf_counter_ns
+    wall0 = time.perf_counter()
+    for k in range(capacity):
+        if stop.reason is not None:
+            stop_reason = "interrupted"
+            walker.record_event(k, EventKind.INTERRUPTED, signal=stop.reason)
+            break
+        t0 = clock()
+        est = plant.read()
+        t1 = clock()
+        try:
+            cmd = walker.tick(k, est)
+            t2 = clock()
+            plant.write(k, cmd, est)
+        except ControllerError as e:
+            fall = plant.fell() or f"controller stopped: {e}"
+            break
+        t3 = clock()
+        plant.step(k)
+        t4 = clock()
+        trace_tick(trace, est, cmd, plant.zmp_actual)
+        plant.record(trace)
+        trace.advance()
+        for kind, data in plant.observations():
+            walker.record_event(k, kind, **data)
+        if observer is not None and k % CHUNK == CHUNK - 1:
+            observer(trace, walker)
+        t5 = clock()
+        law, swing = walker.tick_ns["law"], walker.tick_ns["swing"]
+        stage_ns["estimate"][k], stage_ns["law"][k], stage_ns["swing"][k] = t1 - t0, law, swing
+        stage_ns["wbc"][k], stage_ns["physics"][k], stage_ns["log"][k] = t3 - t2, t4 - t3, t5 - t4
+        stage_ns["total"][k] = t5 - t0
+        for name, ns in plant.stage_ns.items():
+            stage_ns[name][k] = ns
+        if progress is not None and k % 100 == 0:
+            progress(k, capacity)
+        fall = plant.fell()
+        if fall is not None or settled.reached(k, walker):
+            break
+    wall = time.perf_counter() - wall0
+    n = trace.n
+    at_rest, final_cp_inside = final_state(plant.read(), walker)
+    if fall is not None:
+        walker.record_event(max(n - 1, 0), EventKind.FALL, reason=fall)
+        stop_reason = "fell"
+    elif stop_reason is None:
+        if walker.done and at_rest and final_cp_inside:
+            stop_reason = "completed"
+        else:
+            stop_reason = "duration" if not setup.until_settled and not walker.done else "not_completed"
+    if observer is not None:
+        observer(trace, walker)
+    return RunResult(sc, setup.planner, setup.seed, trace, walker, plant, wall, {kk: v[:n] for kk, v in stage_ns.items()},
+                     fall, stop_reason, at_rest, final_cp_inside, plant.summary(trace))
+
+
+class _SettleClock:
+    """SETTLE_DURATION after the plan is done the run ends (unless a duration is imposed)."""
+
+    def __init__(self, dt: float, until_settled: bool):
+        self.settle_ticks = int(round(SETTLE_DURATION / dt))
+        self.until_settled = until_settled
+        self.done_tick: int | None = None
+
+    def reached(self, k: int, walker: Walker) -> bool:
+        if self.done_tick is None:
+            if not walker.done:
+                return False
+            self.done_tick = k
+        return self.until_settled and k - self.done_tick >= self.settle_ticks
+
+
+def final_state(est, walker: Walker) -> tuple[bool, bool]:
+    """(at rest: COM speed under REST_SPEED, capture point inside the support of both feet) at the end."""
+    at_rest = bool(np.linalg.norm(est.v_world_com[:2]) < REST_SPEED)
+    height = est.p_world_com[2] - min(est.p_world_foot[s][2] for s in Side)
+    if not height > 0.0:
+        return at_rest, False
+    zeta = math.sqrt(9.8 / height)
+    cp = est.p_world_com[:2] + est.v_world_com[:2] / zeta
+    return at_rest, bool(walker.support_region(est, None).contains(cp))
+
+
+def trace_tick(trace: Trace, est, cmd, zmp_actual) -> None:
+    """The signals every plant records (tools.trace.SIGNALS) into the current row; the caller advances.
+    Rows are written in place (one dict lookup a signal): this runs every tick of every plant."""
+    d, n = trace.data, trace.n
+    p, v = est.p_world_com, est.v_world_com
+    d["com"][n] = p
+    d["com_vel"][n] = v
+    cp = d["cp"][n]
+    cp[0], cp[1] = p[0] + v[0] / cmd.zeta, p[1] + v[1] / cmd.zeta
+    d["zmp_desired"][n] = cmd.zmp
+    d["zmp_actual"][n] = zmp_actual
+    d["com_acc_desired"][n] = cmd.com_acc
+    d["left_foot"][n] = est.p_world_foot[Side.LEFT]
+    d["right_foot"][n] = est.p_world_foot[Side.RIGHT]
+    if cmd.swing_p_ref is not None:
+        d["swing_ref"][n] = cmd.swing_p_ref
+    if cmd.tractor_point is not None:
+        d["tractor"][n] = cmd.tractor_point
+    d["zeta"][n] = cmd.zeta
+    d["remaining_time"][n] = cmd.remaining_time
+    d["zmp_outside"][n] = max(cmd.support.signed_distance(cmd.zmp), 0.0)
+    d["phase"][n] = cmd.phase.index
+    d["swing"][n] = -1 if cmd.swing_side is None else (0 if cmd.swing_side is Side.LEFT else 1)
