@@ -19,6 +19,7 @@ class Footstep:
 
     side: Side
     p_world: np.ndarray  # (3,)
+    yaw: float = 0.0  # [rad] heading about z
 
 
 @dataclass

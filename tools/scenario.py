@@ -7,6 +7,10 @@ impossible values raise `ScenarioError` with one line: `FILE: KEY: what is wrong
 from __future__ import annotations
 
 import math
+import os
+import re
+import stat
+import tempfile
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -14,9 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from controller.support import Side, SoleShape, SupportRegion
-from controller.types import Footstep
+from controller.types import Footstep, WalkParams
 from models.robots import ROBOTS as ROBOT_SPECS
-from models.terrain import Block, Terrain
+from models.terrain import RANDOM_MIN_RISE, Block, Terrain, random_terrain
 
 FULL_BODY = tuple(ROBOT_SPECS)  # every robot of models.robots.ROBOTS
 ROBOTS = ("point-mass",) + FULL_BODY
@@ -31,23 +35,112 @@ def max_step_length(robot: str) -> float:
     return MAX_STEP_LENGTH.get(robot, DEFAULT_MAX_STEP_LENGTH)
 LANDING_HEIGHT_TOLERANCE = 1e-3  # [m] a landing point's z against the ground under it
 
+# Bounds on what a scenario may ask, checked at load time so that no run allocates or loops without end.
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")  # one path component under the output root
+MAX_FILE_BYTES = 1 << 20  # a scenario file is text of a few kB
+MAX_DURATION = 3600.0  # [s] simulated time of one run
+MAX_TICKS = 3_600_000  # ticks of one run: the loop preallocates its trace (~300 B a tick)
+POINT_MASS_DT = (1e-4, 0.01)  # [s] tick range of the point mass
+FULL_BODY_DT = 0.001  # [s] the MuJoCo models step at this rate, one controller tick per step
+RUN_TAIL = 3.0  # [s] the loop's capacity beyond the last planned step (settling, margin)
+WORLD_EXTENT = 100.0  # [m] |x|, |y| of any point a scenario names (feet, steps, goal)
+TERRAIN_EXTENT = 50.0  # [m] |x| of every terrain edge
+MAX_WIDTH = 20.0  # [m] terrain width
+MAX_STAIRS = 200  # risers of one flight
+MAX_BLOCKS = 200
+MAX_BLOCK_HEIGHT = 1.0  # [m]
+MAX_STEPS = 2000  # footsteps of walk.steps
+STEP_DURATION_RANGE = (0.1, 10.0)  # [s] walk.step_duration
+MAX_SWING_CLEARANCE = 0.5  # [m]
+MAX_TRACTOR_MASS = 1000.0  # [kg]
+MAX_MASS = 10000.0  # [kg] point mass
+MAX_COM_HEIGHT = 5.0  # [m] point-mass COM above its feet
+MAX_SOLE = 1.0  # [m] sole length and width
+MAX_DISTURBANCES = 100
+MAX_FORCE = 10000.0  # [N] each component of a push
+MAX_IMPULSE = 1000.0  # [N s] each component of a push
+MAX_ZMP_DISTURBANCE = 1.0  # [m] zmp_offset, zmp_noise amplitude
+MAX_NOISE = {"com": 0.1, "com_velocity": 1.0, "cop": 0.1}  # [m], [m/s], [m] sensor_noise half-widths
+MAX_LATENCY_TICKS = 100
+MAX_SEED = 2**63 - 1
+MASS_SCALE_RANGE = (0.5, 2.0)  # model.mass_scale in (lo, hi]
+MAX_TRUNK_COM_OFFSET = 0.1  # [m] each component
+MAX_FRICTION = 5.0
+RANDOM_LENGTH_RANGE = (1.0, 20.0)  # [m] terrain.length of a random terrain
+RANDOM_MAX_RISE = 0.3  # [m]
+RANDOM_RUN_RANGE = (0.05, 2.0)  # [m] min_run, max_run
+NO_END = 2**63 - 1  # the k1 of an open-ended disturbance window
+MAX_VALUE_CHARS = 200  # a value longer than this is cut in an error message
+
 
 class ScenarioError(ValueError):
-    """Bad scenario input; str() is the one-line message."""
+    """Bad scenario input; str() is the one-line message (line breaks in it are escaped)."""
+
+    def __init__(self, message: str):
+        super().__init__(message.replace("\n", "\\n").replace("\r", "\\r"))
+
+
+def _finite(v) -> bool:
+    """A finite int or float (an integer too large for a float is not)."""
+    try:
+        return math.isfinite(v)
+    except OverflowError:
+        return False
+
+
+def _shown(value) -> str:
+    """repr of a value for an error message, cut to MAX_VALUE_CHARS."""
+    text = repr(value)
+    return text if len(text) <= MAX_VALUE_CHARS else text[:MAX_VALUE_CHARS] + "..."
+
+
+DISTURBANCE_KINDS = ("push", "zmp_offset", "zmp_noise", "sensor_noise", "latency")
 
 
 @dataclass(frozen=True)
 class Disturbance:
-    kind: str  # "push" | "zmp_offset" | "zmp_noise"
+    """One [[disturbances]] entry; which fields matter depends on `kind` (see the README's scenario format)."""
+
+    kind: str  # one of DISTURBANCE_KINDS
     start: float = 0.0  # [s]
     duration: float = math.inf  # [s]
-    force: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [N] push
+    force: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [N] push (impulse / duration for an impulse)
     offset: tuple[float, float] = (0.0, 0.0)  # [m] zmp_offset
     amplitude: tuple[float, float] = (0.0, 0.0)  # [m] zmp_noise
-    seed: int | None = None  # zmp_noise; None: the run's --seed
+    seed: int | None = None  # zmp_noise, sensor_noise; None: the run's --seed
+    impulse: tuple[float, float, float] | None = None  # [N s] push given as an impulse over `duration`
+    body: str | None = None  # push: the body pushed (checked by the plant); None: the robot's base
+    com: float = 0.0  # [m] sensor_noise: half-width of the uniform noise on the measured COM position
+    com_velocity: float = 0.0  # [m/s] sensor_noise: on the measured COM velocity
+    cop: float = 0.0  # [m] sensor_noise: on the measured centre of pressure
+    latency_ticks: int = 0  # latency: the controller sees the plant's state this many ticks late
 
     def active(self, t: float) -> bool:
         return self.start <= t < self.start + self.duration
+
+    def ticks(self, dt: float) -> tuple[int, int]:
+        """The tick window [k0, k1) at tick length dt [s]: k0 = round(start / dt), at least one tick long;
+        k1 is NO_END when the disturbance never ends. Integer ticks: a 0.1 s push at 1 ms lasts 100 ticks."""
+        k0 = int(round(self.start / dt))
+        if math.isinf(self.duration):
+            return k0, NO_END
+        return k0, k0 + max(1, int(round(self.duration / dt)))
+
+    @property
+    def push_force(self) -> tuple[float, float, float]:
+        """[N] the force of a push while it lasts: `force`, or `impulse` / duration."""
+        if self.impulse is not None:
+            return tuple(i / self.duration for i in self.impulse)
+        return self.force
+
+
+@dataclass(frozen=True)
+class ModelMismatch:
+    """[model]: how the simulated full-body robot differs from the controller's model (defaults: not at all)."""
+
+    mass_scale: float = 1.0  # every link's mass and inertia times this
+    trunk_com_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [m] the trunk's COM moved (trunk frame)
+    friction: float | None = None  # sliding friction of soles and terrain; None: the model's own
 
 
 @dataclass(frozen=True)
@@ -81,6 +174,7 @@ class Scenario:
     terrain: Terrain
     disturbances: tuple[Disturbance, ...] = field(default_factory=tuple)
     notes: str = ""
+    model: ModelMismatch = ModelMismatch()
 
     @property
     def is_point_mass(self) -> bool:
@@ -103,7 +197,7 @@ class _Reader:
 
     def fail(self, name: str, problem: str, value) -> None:
         where = self.key(name) if name else (self.prefix or "(top level)")
-        raise ScenarioError(f"{self.path}: {where}: {problem} (got {value!r})")
+        raise ScenarioError(f"{self.path}: {where}: {problem} (got {_shown(value)})")
 
     def has(self, name: str) -> bool:
         return name in self.table
@@ -112,21 +206,24 @@ class _Reader:
         self.used.add(name)
         return self.table.get(name, default)
 
-    def number(self, name: str, default=None, *, positive=False, nonnegative=False, required=False):
+    def number(self, name: str, default=None, *, positive=False, nonnegative=False, required=False,
+               maximum=None, unit=""):
         if name not in self.table:
             if required:
                 self.fail(name, "is required", None)
             return default
         v = self.raw(name)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not _finite(v):
             self.fail(name, "must be a finite number", v)
         if positive and not v > 0:
             self.fail(name, "must be > 0", v)
         if nonnegative and not v >= 0:
             self.fail(name, "must be >= 0", v)
+        if maximum is not None and v > maximum:
+            self.fail(name, f"must be <= {maximum:g}{unit}", v)
         return float(v)
 
-    def integer(self, name: str, *, minimum: int, required=True, default=None):
+    def integer(self, name: str, *, minimum: int, required=True, default=None, maximum=None):
         if name not in self.table:
             if required:
                 self.fail(name, "is required", None)
@@ -136,7 +233,25 @@ class _Reader:
             self.fail(name, "must be an integer", v)
         if v < minimum:
             self.fail(name, f"must be >= {minimum}", v)
+        if maximum is not None and v > maximum:
+            self.fail(name, f"must be <= {maximum}", v)
         return v
+
+    def boolean(self, name: str, default: bool) -> bool:
+        if name not in self.table:
+            return default
+        v = self.raw(name)
+        if not isinstance(v, bool):
+            self.fail(name, "must be true or false", v)
+        return v
+
+    def within(self, name: str, value, bound: float, unit: str = " m") -> None:
+        """A number, or each component of a vector, within +-bound."""
+        if isinstance(value, tuple):
+            if any(abs(v) > bound for v in value):
+                self.fail(name, f"each component must be within +-{bound:g}{unit}", list(value))
+        elif abs(value) > bound:
+            self.fail(name, f"must be within +-{bound:g}{unit}", value)
 
     def vector(self, name: str, length: int, default=None, *, required=False, nonnegative=False):
         if name not in self.table:
@@ -145,7 +260,7 @@ class _Reader:
             return default
         v = self.raw(name)
         if (not isinstance(v, list) or len(v) != length
-                or any(isinstance(e, bool) or not isinstance(e, (int, float)) or not math.isfinite(e) for e in v)):
+                or any(isinstance(e, bool) or not isinstance(e, (int, float)) or not _finite(e) for e in v)):
             self.fail(name, f"must be a list of {length} finite numbers", v)
         if nonnegative and any(e < 0 for e in v):
             self.fail(name, "must be >= 0 component-wise", v)
@@ -174,37 +289,165 @@ def load(path: str | Path) -> Scenario:
     """Read and validate a scenario file; raises ScenarioError (one line) on any bad input."""
     path = Path(path)
     try:
-        text = path.read_text()
+        info = path.stat()
     except OSError as e:
         raise ScenarioError(f"{path}: cannot read the file ({e.strerror})") from None
+    if stat.S_ISDIR(info.st_mode):
+        raise ScenarioError(f"{path}: is a directory, not a scenario file (got {_shown(str(path))})")
+    if not stat.S_ISREG(info.st_mode):  # a FIFO or a device could block or never end
+        raise ScenarioError(f"{path}: is not a regular file (got {_shown(str(path))})")
+    try:
+        with path.open("rb") as f:
+            raw = f.read(MAX_FILE_BYTES + 1)
+    except OSError as e:
+        raise ScenarioError(f"{path}: cannot read the file ({e.strerror})") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ScenarioError(f"{path}: is larger than {MAX_FILE_BYTES} bytes, too large for a scenario "
+                            f"(got {info.st_size} bytes)")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ScenarioError(f"{path}: is not UTF-8 text (a TOML file must be) "
+                            f"(got byte 0x{raw[e.start]:02x} at offset {e.start})") from None
+    text = text.removeprefix("\ufeff")  # a byte-order mark some editors write
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(f"{path}: not valid TOML ({e})") from None
+    except RecursionError:
+        raise ScenarioError(f"{path}: not valid TOML (arrays or tables nested too deeply)") from None
     return parse(data, path)
 
 
 def parse(data: dict, path: Path) -> Scenario:
     top = _Reader(path, data, "")
     name = top.string("name", default=path.stem)
+    if not NAME_PATTERN.fullmatch(name):
+        what = "name" if top.has("name") else "name (the file name, when no name is given)"
+        top.fail(what, "must be one path component of letters, digits, '.', '_' and '-' starting with a letter "
+                 "or digit, at most 64 characters", name)
     robot = top.string("robot", ROBOTS, required=True)
-    dt = top.number("dt", 0.001, positive=True)
-    if dt > 0.01:
-        top.fail("dt", "must be <= 0.01 s (the controller is a 1 kHz-class loop)", dt)
-    duration = top.number("duration", None, positive=True)
-    notes = top.string("notes", default="")
     point_mass = robot == "point-mass"
+    dt = top.number("dt", FULL_BODY_DT if not point_mass else 0.001, positive=True)
+    if point_mass and not POINT_MASS_DT[0] <= dt <= POINT_MASS_DT[1]:
+        top.fail("dt", f"must be in [{POINT_MASS_DT[0]:g}, {POINT_MASS_DT[1]:g}] s on the point mass", dt)
+    if not point_mass and dt != FULL_BODY_DT:
+        top.fail("dt", f"must be {FULL_BODY_DT:g} s on a full-body robot (its MuJoCo model steps at "
+                 f"{FULL_BODY_DT:g} s)", dt)
+    duration = top.number("duration", None, positive=True, maximum=MAX_DURATION, unit=" s")
+    if duration is not None and duration > run_length_limit(dt):
+        top.fail("duration", f"must be <= {run_length_limit(dt):g} s at dt = {dt:g} s (at most {MAX_TICKS} "
+                 f"ticks)", duration)
+    notes = top.string("notes", default="")
+    model = _model(path, top.raw("model"), point_mass)
 
     initial = _initial(path, top.raw("initial", {}), point_mass)
     sole = _sole(path, top.raw("sole"), point_mass)
     terrain = _terrain(path, top.raw("terrain", {"kind": "flat"}))
+    _check_step_count(path, top.table.get("walk"))
     walk = _walk(path, top.raw("walk"), robot)
-    disturbances = _disturbances(path, top.raw("disturbances", []), point_mass)
+    _check_walk(path, walk, top.table["walk"])
+    disturbances = _disturbances(path, top.raw("disturbances", []), point_mass, dt)
     top.finish()
 
-    scenario = Scenario(path, name, robot, dt, duration, initial, sole, walk, terrain, disturbances, notes)
+    scenario = Scenario(path, name, robot, dt, duration, initial, sole, walk, terrain, disturbances, notes, model)
+    if duration is None and walk.steps is not None:
+        check_run_length(scenario, len(walk.steps))
     check_footsteps(scenario, scenario.sole)  # a full-body run repeats it with its model's sole
     return scenario
+
+
+def run_length_limit(dt: float) -> float:
+    """[s] the longest run at tick dt [s]: MAX_DURATION, and at most MAX_TICKS ticks."""
+    return min(MAX_DURATION, MAX_TICKS * dt)
+
+
+def check_run_length(sc: Scenario, n_steps: int) -> None:
+    """A run without a duration lasts until its plan of n_steps is done; refuse a plan whose longest run (each
+    step lengthened by the most the walker allows, as the loop preallocates) exceeds run_length_limit."""
+    worst = n_steps * (sc.walk.step_duration + WalkParams.max_extension) + RUN_TAIL
+    limit = run_length_limit(sc.dt)
+    if worst > limit:
+        key = "walk.steps" if sc.walk.steps is not None else "walk.goal"
+        raise ScenarioError(f"{sc.path}: {key}: {n_steps} steps of {sc.walk.step_duration:g} s may last up to "
+                            f"{worst:.0f} s (each step may be lengthened by {WalkParams.max_extension:g} s), "
+                            f"more than the {limit:g} s a run may last at dt = {sc.dt:g} s "
+                            f"(got {n_steps} steps)")
+
+
+def check_output_dir(out: Path) -> None:
+    """Create the output folder and make sure the run can write its files there; raises ScenarioError with a
+    line `--out: problem (got PATH)`. Cheap: one mkdir, one stat per output file, one temporary file."""
+    out = Path(out)
+    shown = _shown(str(out))
+    if out.exists() and not out.is_dir():
+        raise ScenarioError(f"--out: is a file, not a folder (got {shown})")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise ScenarioError(f"--out: cannot create the folder: a part of its path is a file (got {shown})") from None
+    except OSError as e:
+        raise ScenarioError(f"--out: cannot create the folder ({e.strerror}) (got {shown})") from None
+    for name in OUTPUT_FILES:
+        target = out / name
+        if target.is_dir():
+            raise ScenarioError(f"--out: {name} there is a folder, the run cannot write that file (got {shown})")
+        if target.exists() and not os.access(target, os.W_OK):
+            raise ScenarioError(f"--out: {name} there cannot be overwritten (not writable) (got {shown})")
+    try:
+        with tempfile.NamedTemporaryFile(dir=out, prefix=".write-test-"):
+            pass
+    except OSError as e:
+        raise ScenarioError(f"--out: cannot write in the folder ({e.strerror}) (got {shown})") from None
+
+
+OUTPUT_FILES = ("summary.json", "recording.rrd", "loci.png")
+
+
+def _check_step_count(path: Path, table) -> None:
+    """Refuse a huge footstep list before it is read."""
+    steps = table.get("steps") if isinstance(table, dict) else None
+    if isinstance(steps, list) and len(steps) > MAX_STEPS:
+        raise ScenarioError(f"{path}: walk.steps: must hold at most {MAX_STEPS} footsteps (got {len(steps)} footsteps)")
+
+
+def _check_walk(path: Path, walk: Walk, table: dict) -> None:
+    """Bounds on walk's numbers and points, so that no run becomes endless or leaves the world."""
+    r = _Reader(path, table, "walk")
+    lo, hi = STEP_DURATION_RANGE
+    if not lo <= walk.step_duration <= hi:
+        r.fail("step_duration", f"must be in [{lo:g}, {hi:g}] s", walk.step_duration)
+    if walk.swing_clearance > MAX_SWING_CLEARANCE:
+        r.fail("swing_clearance", f"must be <= {MAX_SWING_CLEARANCE:g} m", walk.swing_clearance)
+    if walk.tractor_mass > MAX_TRACTOR_MASS:
+        r.fail("tractor_mass", f"must be <= {MAX_TRACTOR_MASS:g} kg", walk.tractor_mass)
+    if walk.goal is not None:
+        r.within("goal", walk.goal, WORLD_EXTENT)
+    for i, step in enumerate(walk.steps or ()):
+        xy = tuple(float(v) for v in step.p_world[:2])
+        if any(abs(v) > WORLD_EXTENT for v in xy):
+            raise ScenarioError(f"{path}: walk.steps[{i}].at: x and y must be within +-{WORLD_EXTENT:g} m "
+                                f"(got {list(map(float, step.p_world))!r})")
+        if abs(float(step.p_world[2])) > WORLD_EXTENT:
+            raise ScenarioError(f"{path}: walk.steps[{i}].at: z must be within +-{WORLD_EXTENT:g} m "
+                                f"(got {list(map(float, step.p_world))!r})")
+
+
+def _model(path: Path, table, point_mass: bool) -> ModelMismatch:
+    if table is None:
+        return ModelMismatch()
+    r = _Reader(path, table, "model")
+    if point_mass:
+        r.fail("", "is for full-body robots only (the point mass is its own model)", table)
+    scale = r.number("mass_scale", 1.0)
+    lo, hi = MASS_SCALE_RANGE
+    if not lo < scale <= hi:
+        r.fail("mass_scale", f"must be in ({lo:g}, {hi:g}]", scale)
+    offset = r.vector("trunk_com_offset", 3, (0.0, 0.0, 0.0))
+    r.within("trunk_com_offset", offset, MAX_TRUNK_COM_OFFSET)
+    friction = r.number("friction", None, positive=True, maximum=MAX_FRICTION)
+    r.finish()
+    return ModelMismatch(scale, offset, friction)
 
 
 def _initial(path: Path, table, point_mass: bool) -> Initial:
@@ -212,7 +455,10 @@ def _initial(path: Path, table, point_mass: bool) -> Initial:
     com = r.vector("com", 3, (0.0, 0.0, 0.3) if point_mass else None)
     left = r.vector("left_foot", 3, (0.0, 0.05, 0.0) if point_mass else None)
     right = r.vector("right_foot", 3, (0.0, -0.05, 0.0) if point_mass else None)
-    mass = r.number("mass", None, positive=True)
+    for key, p in (("com", com), ("left_foot", left), ("right_foot", right)):
+        if p is not None:
+            r.within(key, p, WORLD_EXTENT)
+    mass = r.number("mass", None, positive=True, maximum=MAX_MASS, unit=" kg")
     if mass is not None and not point_mass:
         r.fail("mass", "is for the point mass only (a full-body robot takes its mass from its model)", mass)
     if not point_mass and com is not None:
@@ -222,6 +468,8 @@ def _initial(path: Path, table, point_mass: bool) -> Initial:
         ground = max(left[2], right[2])
         if not com[2] - ground > 0.0:
             r.fail("com", "must be above the feet", list(com))
+        if com[2] - ground > MAX_COM_HEIGHT:
+            r.fail("com", f"must be at most {MAX_COM_HEIGHT:g} m above the feet", list(com))
     if left is not None and right is not None and not left[1] > right[1]:
         r.fail("left_foot", "must be to the left (larger y) of right_foot", list(left))
     return Initial(com, left, right, mass if mass is not None else (DEFAULT_MASS if point_mass else None))
@@ -233,8 +481,8 @@ def _sole(path: Path, table, point_mass: bool) -> SoleShape | None:
     r = _Reader(path, table, "sole")
     if not point_mass:
         r.fail("", "is for the point mass only (a full-body robot takes its soles from its model)", table)
-    length = r.number("length", DEFAULT_SOLE.length, positive=True)
-    width = r.number("width", DEFAULT_SOLE.width, positive=True)
+    length = r.number("length", DEFAULT_SOLE.length, positive=True, maximum=MAX_SOLE, unit=" m")
+    width = r.number("width", DEFAULT_SOLE.width, positive=True, maximum=MAX_SOLE, unit=" m")
     heel = r.number("heel_to_point", DEFAULT_SOLE.heel_to_point, nonnegative=True)
     if heel > length:
         r.fail("heel_to_point", f"must be within the sole length {length} m", heel)
@@ -244,32 +492,65 @@ def _sole(path: Path, table, point_mass: bool) -> SoleShape | None:
 
 def _terrain(path: Path, table) -> Terrain:
     r = _Reader(path, table, "terrain")
-    kind = r.string("kind", ("flat", "stairs", "blocks"), default="flat")
-    width = r.number("width", 2.0, positive=True)
+    kind = r.string("kind", ("flat", "stairs", "blocks", "random"), default="flat")
+    width = r.number("width", 2.0, positive=True, maximum=MAX_WIDTH, unit=" m")
     if kind == "stairs":
         start = r.number("start", required=True)
+        r.within("start", start, TERRAIN_EXTENT)
         rise = r.number("rise", required=True)
         if rise == 0.0 or abs(rise) > 0.3:
             r.fail("rise", "must be non-zero and at most 0.3 m in size", rise)
-        run = r.number("run", required=True, positive=True)
-        count = r.integer("count", minimum=1)
+        run = r.number("run", required=True, positive=True, maximum=2 * TERRAIN_EXTENT, unit=" m")
+        count = r.integer("count", minimum=1, maximum=MAX_STAIRS)
+        end = start + (count - 1) * run  # the last riser
+        if abs(end) > TERRAIN_EXTENT:
+            r.fail("count", f"{count} treads of {run:g} m from x = {start:g} m put the last riser at x = "
+                   f"{end:g} m, beyond the terrain bound of +-{TERRAIN_EXTENT:g} m", count)
         r.finish()
         return Terrain("stairs", start=start, rise=rise, run=run, count=count, width=width)
     if kind == "blocks":
         raw = r.raw("blocks")
         if not isinstance(raw, list) or not raw:
             r.fail("blocks", "must be a non-empty list of { x = [x0, x1], height = h }", raw)
+        if len(raw) > MAX_BLOCKS:
+            raise ScenarioError(f"{path}: terrain.blocks: must hold at most {MAX_BLOCKS} blocks (got {len(raw)} blocks)")
         blocks = []
         for i, item in enumerate(raw):
             b = _Reader(path, item, f"terrain.blocks[{i}]")
             x0, x1 = b.vector("x", 2, required=True)
             if not x1 > x0:
                 b.fail("x", "must be [x0, x1] with x1 > x0", [x0, x1])
-            height = b.number("height", required=True, positive=True)
+            b.within("x", (x0, x1), TERRAIN_EXTENT)
+            height = b.number("height", required=True, positive=True, maximum=MAX_BLOCK_HEIGHT, unit=" m")
             b.finish()
             blocks.append(Block(x0, x1, height))
         r.finish()
         return Terrain("blocks", blocks=tuple(blocks), width=width)
+    if kind == "random":
+        seed = r.integer("seed", minimum=0, maximum=MAX_SEED)
+        length = r.number("length", required=True)
+        if not RANDOM_LENGTH_RANGE[0] <= length <= RANDOM_LENGTH_RANGE[1]:
+            r.fail("length", f"must be in [{RANDOM_LENGTH_RANGE[0]:g}, {RANDOM_LENGTH_RANGE[1]:g}] m", length)
+        start = r.number("start", 0.5)
+        max_rise = r.number("max_rise", 0.05)
+        if not RANDOM_MIN_RISE <= max_rise <= RANDOM_MAX_RISE:
+            r.fail("max_rise", f"must be in [{RANDOM_MIN_RISE:g}, {RANDOM_MAX_RISE:g}] m", max_rise)
+        min_run = r.number("min_run", 0.25)
+        max_run = r.number("max_run", 0.40)
+        for key, v in (("min_run", min_run), ("max_run", max_run)):
+            if not RANDOM_RUN_RANGE[0] <= v <= RANDOM_RUN_RANGE[1]:
+                r.fail(key, f"must be in [{RANDOM_RUN_RANGE[0]:g}, {RANDOM_RUN_RANGE[1]:g}] m", v)
+        if min_run > max_run:
+            r.fail("min_run", f"must be <= max_run = {max_run:g} m", min_run)
+        up_down = r.boolean("up_down", True)
+        r.finish()
+        r.within("start", start, TERRAIN_EXTENT)
+        terrain = random_terrain(seed, length, start, max_rise, min_run, max_run, up_down, width)
+        end = terrain.segments[-1][1]
+        if end > TERRAIN_EXTENT:
+            r.fail("length", f"the walkway from x = {start:g} m ends at x = {end:.3f} m, beyond the terrain bound "
+                   f"of +-{TERRAIN_EXTENT:g} m", length)
+        return terrain
     r.finish()
     return Terrain("flat", width=width)
 
@@ -305,34 +586,85 @@ def _walk(path: Path, table, robot: str) -> Walk:
     return Walk(step_duration, clearance, steps, goal, tractor_mass, alpha)
 
 
-def _disturbances(path: Path, items, point_mass: bool) -> tuple[Disturbance, ...]:
+def _disturbances(path: Path, items, point_mass: bool, dt: float) -> tuple[Disturbance, ...]:
     if not isinstance(items, list):
-        raise ScenarioError(f"{path}: disturbances: must be an array of tables [[disturbances]] (got {items!r})")
-    out = []
+        raise ScenarioError(f"{path}: disturbances: must be an array of tables [[disturbances]] (got {_shown(items)})")
+    if len(items) > MAX_DISTURBANCES:
+        raise ScenarioError(f"{path}: disturbances: must hold at most {MAX_DISTURBANCES} entries "
+                            f"(got {len(items)} entries)")
+    out, seen = [], set()
     for i, item in enumerate(items):
         r = _Reader(path, item, f"disturbances[{i}]")
-        kind = r.string("kind", ("push", "zmp_offset", "zmp_noise"), required=True)
-        if kind != "push" and not point_mass:
-            r.fail("kind", "is for the point mass only (a full-body robot takes pushes)", kind)
-        if kind == "zmp_noise":
-            start = r.number("start", 0.0, nonnegative=True)
-            duration = r.number("duration", math.inf, positive=True)
-            amplitude = r.vector("amplitude", 2, required=True, nonnegative=True)
-            seed = r.integer("seed", minimum=0, required=False)
-            r.finish()
-            out.append(Disturbance(kind, start, duration, amplitude=amplitude, seed=seed))
-            continue
-        start = r.number("start", required=True, nonnegative=True)
-        duration = r.number("duration", required=True, positive=True)
-        if kind == "push":
-            force = r.vector("force", 3, required=True)
-            r.finish()
-            out.append(Disturbance(kind, start, duration, force=force))
-        else:
-            offset = r.vector("offset", 2, required=True)
-            r.finish()
-            out.append(Disturbance(kind, start, duration, offset=offset))
+        kind = r.string("kind", DISTURBANCE_KINDS, required=True)
+        if kind in ("sensor_noise", "latency") and kind in seen:
+            r.fail("kind", f"at most one {kind} disturbance", kind)
+        seen.add(kind)
+        out.append(_DISTURBANCE_READERS[kind](r, dt))
+        r.finish()
     return tuple(out)
+
+
+def _window(r: _Reader, required: bool) -> tuple[float, float]:
+    """start, duration [s] of a disturbance; optional ones default to the whole run."""
+    start = r.number("start", None if required else 0.0, required=required, nonnegative=True,
+                     maximum=MAX_DURATION, unit=" s")
+    duration = r.number("duration", None if required else math.inf, required=required, positive=True,
+                        maximum=MAX_DURATION, unit=" s")
+    return start, duration
+
+
+def _push(r: _Reader, dt: float) -> Disturbance:
+    start, duration = _window(r, required=True)
+    if r.has("force") == r.has("impulse"):
+        r.fail("force", "give exactly one of force [N] and impulse [N s]", r.table.get("force"))
+    body = r.string("body", default=None)
+    if body is not None and not body.strip():
+        r.fail("body", "must be a non-empty body name", body)
+    if r.has("force"):
+        force = r.vector("force", 3, required=True)
+        r.within("force", force, MAX_FORCE, " N")
+        return Disturbance("push", start, duration, force=force, body=body)
+    impulse = r.vector("impulse", 3, required=True)
+    r.within("impulse", impulse, MAX_IMPULSE, " N s")
+    ticks = duration / dt
+    if abs(ticks - round(ticks)) > 1e-6 or round(ticks) < 1:  # else the delivered impulse is not the one given
+        r.fail("duration", f"an impulse is delivered over whole ticks: must be a multiple of dt = {dt:g} s", duration)
+    return Disturbance("push", start, duration, force=tuple(v / duration for v in impulse), impulse=impulse,
+                       body=body)
+
+
+def _zmp_offset(r: _Reader, dt: float) -> Disturbance:
+    start, duration = _window(r, required=True)
+    offset = r.vector("offset", 2, required=True)
+    r.within("offset", offset, MAX_ZMP_DISTURBANCE)
+    return Disturbance("zmp_offset", start, duration, offset=offset)
+
+
+def _zmp_noise(r: _Reader, dt: float) -> Disturbance:
+    start, duration = _window(r, required=False)
+    amplitude = r.vector("amplitude", 2, required=True, nonnegative=True)
+    r.within("amplitude", amplitude, MAX_ZMP_DISTURBANCE)
+    seed = r.integer("seed", minimum=0, maximum=MAX_SEED, required=False)
+    return Disturbance("zmp_noise", start, duration, amplitude=amplitude, seed=seed)
+
+
+def _sensor_noise(r: _Reader, dt: float) -> Disturbance:
+    start, duration = _window(r, required=False)
+    units = {"com": " m", "com_velocity": " m/s", "cop": " m"}
+    noise = {key: r.number(key, 0.0, nonnegative=True, maximum=MAX_NOISE[key], unit=units[key]) for key in units}
+    if not any(noise.values()):
+        r.fail("", "give a noise half-width > 0 in at least one of com, com_velocity, cop", r.table)
+    seed = r.integer("seed", minimum=0, maximum=MAX_SEED, required=False)
+    return Disturbance("sensor_noise", start, duration, seed=seed, **noise)
+
+
+def _latency(r: _Reader, dt: float) -> Disturbance:
+    ticks = r.integer("ticks", minimum=0, maximum=MAX_LATENCY_TICKS)
+    return Disturbance("latency", latency_ticks=ticks)
+
+
+_DISTURBANCE_READERS = {"push": _push, "zmp_offset": _zmp_offset, "zmp_noise": _zmp_noise,
+                        "sensor_noise": _sensor_noise, "latency": _latency}
 
 
 def check_footsteps(sc: Scenario, sole: SoleShape | None, start_feet: dict | None = None) -> None:
