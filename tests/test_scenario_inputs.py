@@ -1,24 +1,27 @@
 """Scenario input at load time: hostile files are refused with one exact line, the new keys are parsed into
 frozen dataclasses, random terrain is reproducible and within its bounds, the output folder is checked."""
 
+import copy
+import datetime
 import math
 import os
 import subprocess
 import sys
 import textwrap
+import tomllib
 from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from controller.types import Footstep
 from controller.support import Side
 from models.terrain import RANDOM_FINAL_FLAT, RANDOM_MIN_RISE, Terrain, random_terrain
 from tools.scenario import (MAX_TICKS, NO_END, Disturbance, ModelMismatch, ScenarioError, check_output_dir,
-                            check_run_length, load)
+                            check_run_length, load, parse)
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -256,6 +259,44 @@ def _write(path: Path, text: str) -> Path:
     return path
 
 
+# ---- any damage to a good scenario: a result or one ScenarioError line, nothing else -----------------------
+_LEAF = st.one_of(st.integers(-2**70, 2**70), st.floats(), st.text(max_size=5), st.booleans(),
+                  st.just(datetime.date(2020, 1, 1)),
+                  st.sampled_from([0, 1, -1, 0.0, 1e308, "left", "stairs", "random", "push", "latency", "g1"]))
+_VALUE = st.recursive(_LEAF, lambda inner: st.one_of(
+    st.lists(inner, max_size=4),
+    st.dictionaries(st.sampled_from(["kind", "x", "at", "foot", "height", "start", "ticks"]), inner, max_size=3)),
+    max_leaves=8)
+_BASES = [tomllib.loads(p.read_text()) for p in sorted((REPO / "scenarios").glob("*.toml"))] + [
+    tomllib.loads(GOAL + '[terrain]\nkind = "random"\nseed = 4\nlength = 6\n')]
+
+
+def _paths(node, prefix=()):
+    yield prefix
+    children = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else ()
+    for key, child in children:
+        yield from _paths(child, prefix + (key,))
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=list(HealthCheck))
+@given(data=st.data())
+def test_damaged_scenarios_give_one_line_or_load(data):
+    doc = copy.deepcopy(data.draw(st.sampled_from(_BASES + [tomllib.loads(NEW_KEYS)])))  # NEW_KEYS: below
+    for _ in range(data.draw(st.integers(1, 3))):
+        where = data.draw(st.sampled_from([p for p in _paths(doc) if p]))
+        node = doc
+        for key in where[:-1]:
+            node = node[key]
+        if isinstance(node, dict) and data.draw(st.booleans()):
+            del node[where[-1]]
+        else:
+            node[where[-1]] = data.draw(_VALUE)
+    try:
+        parse(doc, Path("f.toml"))
+    except ScenarioError as e:
+        assert str(e).startswith("f.toml: ") and "\n" not in str(e) and len(str(e)) < 1000
+
+
 # ---- through the CLI: exit 2, one line, no traceback ---------------------------------------------------
 CLI_CASES = [
     ("binary", b"\x89PNG\r\n\x1a\n\x00\x00", "is not UTF-8 text (a TOML file must be) (got byte 0x89 at offset 0)"),
@@ -312,6 +353,15 @@ def test_output_dir_is_a_file(tmp_path):
     with pytest.raises(ScenarioError) as e:
         check_output_dir(out)
     assert str(e.value) == f"--out: is a file, not a folder (got {str(out)!r})"
+
+
+def test_output_dir_is_a_dangling_link(tmp_path):
+    out = tmp_path / "link"
+    out.symlink_to(tmp_path / "nowhere")
+    with pytest.raises(ScenarioError) as e:
+        check_output_dir(out)
+    assert str(e.value) == (f"--out: cannot create the folder: it exists and is not a folder (a dangling link?) "
+                            f"(got {str(out)!r})")
 
 
 @pytest.mark.parametrize("name", ["summary.json", "recording.rrd", "loci.png"])

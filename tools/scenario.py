@@ -385,7 +385,8 @@ def check_output_dir(out: Path) -> None:
     try:
         out.mkdir(parents=True, exist_ok=True)
     except FileExistsError:
-        raise ScenarioError(f"--out: cannot create the folder: a part of its path is a file (got {shown})") from None
+        raise ScenarioError(f"--out: cannot create the folder: it exists and is not a folder (a dangling link?) "
+                            f"(got {shown})") from None
     except OSError as e:
         raise ScenarioError(f"--out: cannot create the folder ({e.strerror}) (got {shown})") from None
     for name in OUTPUT_FILES:
