@@ -1,7 +1,10 @@
 """Scenario files (TOML, SI units) loaded into frozen dataclasses; every error names the file, the key, the value.
 
 The format is the core issue's contract (see README.md, "Scenario format"). Unknown keys, wrong types and
-impossible values raise `ScenarioError` with one line: `FILE: KEY: what is wrong (got VALUE)`.
+impossible values raise `ScenarioError` with one line: `FILE: KEY: what is wrong (got VALUE)`. Every size, duration
+and coordinate is bounded here (the MAX_* constants) so that no accepted file makes a run allocate without
+bound or never end; a goal run's step count is known only once its footsteps are allocated: the loop checks
+it with `check_run_length`.
 """
 
 from __future__ import annotations
@@ -71,6 +74,7 @@ RANDOM_MAX_RISE = 0.3  # [m]
 RANDOM_RUN_RANGE = (0.05, 2.0)  # [m] min_run, max_run
 NO_END = 2**63 - 1  # the k1 of an open-ended disturbance window
 MAX_VALUE_CHARS = 200  # a value longer than this is cut in an error message
+OUTPUT_FILES = ("summary.json", "recording.rrd", "loci.png")  # what a run writes in its --out folder
 
 
 class ScenarioError(ValueError):
@@ -400,9 +404,6 @@ def check_output_dir(out: Path) -> None:
             pass
     except OSError as e:
         raise ScenarioError(f"--out: cannot write in the folder ({e.strerror}) (got {shown})") from None
-
-
-OUTPUT_FILES = ("summary.json", "recording.rrd", "loci.png")
 
 
 def _check_step_count(path: Path, table) -> None:
