@@ -122,6 +122,11 @@ BAD = [
      "terrain.blocks[0].x: each component must be within +-50 m (got [0.5, 1000000000.0])"),
     ("block_high", GOAL + '[terrain]\nkind = "blocks"\nblocks = [ { x = [0.5, 1.0], height = 1e9 } ]\n',
      "terrain.blocks[0].height: must be <= 1 m (got 1000000000.0)"),
+    ("goal_beside_terrain", GOAL.replace("[1.0, 0.0]", "[1.0, 0.8]") + STAIRS + "count = 2\nwidth = 1.0\n",
+     "walk.goal: y must be within the terrain width, +-0.5 m (got [1.0, 0.8])"),
+    ("step_beside_terrain", STEPS + '[terrain]\nkind = "blocks"\nwidth = 0.05\n'
+     "blocks = [ { x = [0.5, 0.8], height = 0.05 } ]\n",
+     "initial.left_foot: y must be within the terrain width, +-0.025 m (got [0.0, 0.05, 0.0])"),
     # random terrain
     ("random_length", GOAL + '[terrain]\nkind = "random"\nseed = 1\nlength = 100\n',
      "terrain.length: must be in [1, 20] m (got 100.0)"),

@@ -351,6 +351,7 @@ def parse(data: dict, path: Path) -> Scenario:
     _check_step_count(path, top.table.get("walk"))
     walk = _walk(path, top.raw("walk"), robot)
     _check_walk(path, walk, top.table["walk"])
+    _check_on_walkway(path, terrain, initial, walk)
     disturbances = _disturbances(path, top.raw("disturbances", []), point_mass, dt)
     top.finish()
 
@@ -433,6 +434,21 @@ def _check_walk(path: Path, walk: Walk, table: dict) -> None:
         if abs(float(step.p_world[2])) > WORLD_EXTENT:
             raise ScenarioError(f"{path}: walk.steps[{i}].at: z must be within +-{WORLD_EXTENT:g} m "
                                 f"(got {list(map(float, step.p_world))!r})")
+
+
+def _check_on_walkway(path: Path, terrain: Terrain, initial: Initial, walk: Walk) -> None:
+    """Feet, footsteps and goal within the terrain's width: beside it the MuJoCo geometry is bare floor while
+    the profile (a function of x only) says otherwise. Flat ground is the floor everywhere."""
+    if terrain.kind == "flat":
+        return
+    half = 0.5 * terrain.width
+    points = [("initial.left_foot", initial.left_foot), ("initial.right_foot", initial.right_foot),
+              ("walk.goal", walk.goal)]
+    points += [(f"walk.steps[{i}].at", tuple(map(float, s.p_world))) for i, s in enumerate(walk.steps or ())]
+    for key, p in points:
+        if p is not None and abs(p[1]) > half:
+            raise ScenarioError(f"{path}: {key}: y must be within the terrain width, +-{half:g} m "
+                                f"(got {list(p)!r})")
 
 
 def _model(path: Path, table, point_mass: bool) -> ModelMismatch:
