@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tools.scenario import ScenarioError, load
+from tools.scenario import ScenarioError, check_output_dir, load
 
 PLANNERS = ("foot_guided", "preview")
 PROGRESS_AFTER = 2.0  # [s] of wall time before a run shows its progress bar
@@ -123,23 +123,6 @@ def _progress(quiet: bool, label: str):
             state["bar"].close()
 
     return update, close
-
-
-def check_output_dir(out: Path) -> None:
-    """Create `out` and make sure every output can be written there, before any simulation (BadInput)."""
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".footguided-write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as e:
-        raise BadInput(f"--out: cannot write there ({e.strerror or e}) (got {str(out)!r})") from None
-    for name in OUTPUTS:
-        if (out / name).is_dir():
-            raise BadInput(f"--out: {name} there is a directory (got {str(out / name)!r})")
-
-
-OUTPUTS = ("summary.json", "recording.rrd", "loci.png")
 
 
 class _Signals:

@@ -30,7 +30,7 @@ from controller.support import Side
 from controller.types import ControllerError, EventKind, Phase, WalkParams
 from models.profile import Profile
 from models.robots import PROFILES, load_robot
-from tools.scenario import Scenario, ScenarioError
+from tools.scenario import MAX_TICKS, Scenario, ScenarioError
 from tools.trace import Trace
 
 STAGES = ("estimate", "law", "swing", "wbc", "physics", "log", "total")
@@ -40,7 +40,6 @@ PREVIEW_DOUBLE_SUPPORT_FRACTION = 0.35
 SETTLE_DURATION = 2.0  # [s] after the plan is done, when the scenario gives no duration
 REST_SPEED = 0.01  # [m/s] COM speed under which the robot is at rest
 CHUNK = 100  # ticks between two calls of the observer (a live recording sends its columns then)
-MAX_TICKS = 10_000_000  # a run longer than this (2.8 h at 1 ms) is refused before anything is allocated
 
 
 class StopRequest:
