@@ -2,7 +2,8 @@
 
 The tick k (t = k dt from the plan start), in this order, each stage timed into `RunResult.stage_ns`:
 
-    estimate   est = plant.read()              the measured state (COM, velocities, feet, contacts, COP)
+    estimate   est = plant.read()              the measured state (COM, velocities, feet, contacts, COP), as
+                                               the controller sees it (sensor noise, latency: Sensors)
     law        cmd = walker.tick(k, est)       step phase, desired ZMP and COM acceleration (eq. 9 and the
     swing                                      extension), swing target from the virtual tractor (eqs. 29-32)
     wbc        plant.write(k, cmd, est)        the plant's whole-body controller (full body: one placo IK
@@ -30,6 +31,7 @@ from controller.support import Side
 from controller.types import ControllerError, EventKind, Phase, WalkParams
 from models.profile import Profile
 from models.robots import PROFILES, load_robot
+from tools.plants.disturbances import Sensors
 from tools.scenario import MAX_TICKS, Scenario, ScenarioError
 from tools.trace import Trace
 
@@ -82,6 +84,7 @@ class Setup:
     walker: Walker
     capacity: int  # ticks at most
     until_settled: bool  # stop SETTLE_DURATION after the plan is done (no imposed duration)
+    sensors: Sensors  # what the controller measures: noise, latency
 
 
 def walk_params(sc: Scenario, profile: Profile, sole) -> WalkParams:
@@ -140,6 +143,10 @@ def _plant(sc: Scenario, seed: int, viewer: bool):
         if viewer:
             raise ScenarioError(f"--viewer: the point mass has no MuJoCo scene to show; open the recording "
                                 f"with rerun instead (got robot {sc.robot!r})")
+        for i, d in enumerate(sc.disturbances):
+            if d.kind == "push" and d.body is not None:
+                raise ScenarioError(f"{sc.path}: disturbances[{i}].body: the point mass has no bodies to push "
+                                    f"(got {d.body!r})")
         ini = sc.initial
         plant = PointMassPlant(ini.com, ini.left_foot, ini.right_foot, ini.mass, sc.sole, sc.dt, sc.terrain,
                                sc.disturbances, seed=seed)
@@ -150,9 +157,14 @@ def _plant(sc: Scenario, seed: int, viewer: bool):
         robot = load_robot(sc.robot)
         try:
             plant = FullBodyPlant(robot, sc.terrain, sc.disturbances, sc.initial.left_foot, sc.initial.right_foot,
-                                  sc.dt, viewer=viewer)
+                                  sc.dt, viewer=viewer, mismatch=sc.model, seed=seed)
         except ViewerError as e:
             raise ScenarioError(str(e)) from None
+        except KeyError as e:  # a pushed body the model does not have
+            i = next(i for i, d in enumerate(sc.disturbances) if d.kind == "push" and d.body == e.args[0])
+            raise ScenarioError(f"{sc.path}: disturbances[{i}].body: {robot.name} has no body named that "
+                                f"(e.g. {robot.profile.base_link!r}, {robot.profile.trunk_link!r}) "
+                                f"(got {e.args[0]!r})") from None
         sole = robot.sole_shape
     plant.start()
     return plant, sole
@@ -183,7 +195,8 @@ def build(sc: Scenario, planner: str = "foot_guided", seed: int = 0, duration: f
     zeta0 = math.sqrt(9.8 / (est0.p_world_com[2] - est0.p_world_foot[Side.LEFT][2]))
     walker = Walker(list(sc.walk.steps or ()), params, make_planner(planner, sc, params, zeta0, start_feet, capacity),
                     ground=sc.terrain, allocator=allocator)
-    return Setup(sc, profile, planner, seed, plant, walker, capacity, duration is None)
+    return Setup(sc, profile, planner, seed, plant, walker, capacity, duration is None,
+                 Sensors(sc.disturbances, seed, sc.dt))
 
 
 def run_scenario(sc: Scenario, planner: str = "foot_guided", seed: int = 0, duration: float | None = None,
@@ -200,6 +213,7 @@ def run(setup: Setup, progress=None, observer=None, stop: StopRequest | None = N
     """Tick the setup's plant and walker until the run ends. progress(k, capacity) every 100 ticks;
     observer(trace, walker) every CHUNK ticks and once at the end (live recording)."""
     sc, plant, walker, capacity = setup.scenario, setup.plant, setup.walker, setup.capacity
+    measure = setup.sensors.measure if setup.sensors.active else None
     trace = Trace(capacity, sc.dt, plant.trace_signals)
     stage_ns = {name: np.zeros(capacity, dtype=np.int64) for name in STAGES + tuple(plant.stage_ns)}
     settled = _SettleClock(sc.dt, setup.until_settled)
@@ -213,7 +227,9 @@ def run(setup: Setup, progress=None, observer=None, stop: StopRequest | None = N
             walker.record_event(k, EventKind.INTERRUPTED, signal=stop.reason)
             break
         t0 = clock()
-        est = plant.read()
+        est = true = plant.read()
+        if measure is not None:
+            est = measure(k, true)
         t1 = clock()
         try:
             cmd = walker.tick(k, est)
@@ -225,7 +241,7 @@ def run(setup: Setup, progress=None, observer=None, stop: StopRequest | None = N
         t3 = clock()
         plant.step(k)
         t4 = clock()
-        trace_tick(trace, est, cmd, plant.zmp_actual)
+        trace_tick(trace, true, cmd, plant.zmp_actual)  # the plant's state, not the controller's view
         plant.record(trace)
         trace.advance()
         for kind, data in plant.observations():

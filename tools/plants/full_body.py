@@ -11,6 +11,7 @@ counted): `start()`.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -20,6 +21,7 @@ from controller.support import Side
 from controller.types import Command, ControllerError, Estimate, EventKind, Phase
 from controller.wbc import WholeBodyController
 from models.robots import RobotModel
+from tools.plants.disturbances import ZmpDisturbances
 from tools.plants.mujoco_plant import MujocoPlant
 
 SETTLE_BEFORE = 0.8  # [s] standing still before scenario time 0
@@ -45,10 +47,11 @@ class FullBodyPlant:
     trace_signals = SIGNALS
 
     def __init__(self, robot: RobotModel, terrain, disturbances=(), p_world_left=None, p_world_right=None,
-                 dt: float = 0.001, viewer: bool = False):
+                 dt: float = 0.001, viewer: bool = False, mismatch=None, seed: int = 0):
         self.robot = robot
         self.q0 = robot.standing_placo_q(terrain, p_world_left, p_world_right)
-        self.mj = MujocoPlant(robot, terrain, disturbances)
+        self.mj = MujocoPlant(robot, terrain, disturbances, mismatch=mismatch)
+        self.zmp_disturbances = ZmpDisturbances(disturbances, seed, dt)
         if abs(self.mj.dt - dt) > 1e-12:
             raise ValueError(f"the MuJoCo model runs at {self.mj.dt} s, the scenario at {dt} s")
         self.mj.reset(robot.mj_qpos_from_placo_q(self.q0))
@@ -89,6 +92,10 @@ class FullBodyPlant:
 
     def write(self, k: int, command: Command, est: Estimate) -> None:
         t0 = time.perf_counter_ns()
+        if self.zmp_disturbances:  # the paper's Cases III and IV on the full body: the ZMP handed to the WBC
+            zmp = command.zmp.copy()
+            zmp[:2] += self.zmp_disturbances.at(k)
+            command = dataclasses.replace(command, zmp=zmp)
         try:
             targets = self.wbc.update(command, self.mj.foot_pose, est=est, cop=est.p_world_cop)
         except RuntimeError as e:  # placo: the reference asks what the joints cannot do (a fall, usually)
@@ -116,7 +123,7 @@ class FullBodyPlant:
         d["com_ref"][n] = targets.p_world_com_ref
         d["zmp_model"][n] = targets.ff.cop
         d["eps"][n] = targets.eps
-        d["push"][n] = mj.data.xfrc_applied[mj.push_body_id, :3]
+        d["push"][n] = mj.push_force()
         if n % BODY_POSE_DECIMATION == 0:
             self.bodies.ticks.append(n)
             self.bodies.pos.append(mj.data.xpos.copy())

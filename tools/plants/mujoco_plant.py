@@ -26,6 +26,7 @@ from controller.support import Side
 from controller.types import Estimate
 from controller.wrench import cop_on_plane
 from models.robots import FOOT_FRAMES, SOLE_GEOMS, RobotModel
+from tools.plants.disturbances import Pushes
 
 CONTACT_FRACTION = 0.08  # [-] of the robot weight: a foot carrying more is in contact
 FALL_HEIGHT_FRACTION = 0.6  # [-] of the standing base height
@@ -38,15 +39,26 @@ class MujocoPlant:
     """A `RobotModel` standing on the scenario terrain in MuJoCo; see the module docstring for the tick."""
 
     def __init__(self, robot: RobotModel, terrain, disturbances=(), meshes: bool = True,
-                 contact_fraction: float = CONTACT_FRACTION):
+                 contact_fraction: float = CONTACT_FRACTION, mismatch=None):
+        """mismatch: a tools.scenario.ModelMismatch (the simulated robot differs from the controller's model)
+        or None. Raises KeyError naming a pushed body the model does not have."""
         self.robot = robot
         self.terrain = terrain
-        self.model = robot.mj_spec(terrain, meshes=meshes).compile()
+        spec = robot.mj_spec(terrain, meshes=meshes)
+        if mismatch is not None:
+            apply_mismatch(spec, robot, mismatch)
+        self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.dt = float(m.opt.timestep)
         self.base_id = m.body(robot.profile.base_link).id
-        self.push_body_id = self.base_id  # the body the scenario's pushes act on
+        self.pushes = Pushes(disturbances, self.dt)
+        names = {b: m.body(b).name for b in range(m.nbody)}
+        self.push_body_id = {}  # pushed body name (None: the base) -> body id
+        for name in self.pushes.bodies:
+            if name is not None and name not in names.values():
+                raise KeyError(name)
+            self.push_body_id[name] = self.base_id if name is None else m.body(name).id
         self.site_id = {s: m.site(FOOT_FRAMES[s]).id for s in Side}
         self.ankle_id = {s: m.body(link).id for s, link in zip(Side, robot.profile.ankle_links)}
         self.sole_geom = {s: m.geom(SOLE_GEOMS[s]).id for s in Side}
@@ -58,7 +70,6 @@ class MujocoPlant:
         soles = set(self.sole_geom.values())
         self.other_geoms = np.array([g for g in robot_geoms if g not in soles and g not in set(self.edge_geoms)],
                                     dtype=int)
-        self.pushes = tuple(d for d in disturbances if d.kind == "push")
         self.ctrl_q_index = m.jnt_qposadr[m.actuator_trnid[:, 0]]
         self.nominal_base_height = None  # set by `reset`
         # Contact measurements of the last step (per foot: force (3,) [N], COP (3,) [m]; total COP).
@@ -123,15 +134,18 @@ class MujocoPlant:
 
     # ---- actuation and physics ----------------------------------------------------------------------------
     def actuate(self, k: int, ctrl: np.ndarray) -> None:
-        """Actuator targets [rad] (actuator order) and the pushes active at t = k dt (scenario time)."""
+        """Actuator targets [rad] (actuator order) and the pushes active during tick k (scenario time)."""
         d = self.data
         d.ctrl[:] = ctrl
-        force = np.zeros(3)
-        t = k * self.dt
-        for push in self.pushes:
-            if push.active(t):
-                force += push.force
-        d.xfrc_applied[self.push_body_id, :3] = force
+        if self.push_body_id:
+            active = self.pushes.at(k)
+            for name, body in self.push_body_id.items():
+                d.xfrc_applied[body, :3] = active.get(name, 0.0)
+
+    def push_force(self) -> np.ndarray:
+        """(3,) [N] the sum of the pushes acting now."""
+        ids = list(set(self.push_body_id.values()))
+        return self.data.xfrc_applied[ids, :3].sum(axis=0) if ids else np.zeros(3)
 
     def set_gains(self, kp: np.ndarray, kv: np.ndarray) -> None:
         """Position-actuator gains [N m/rad], [N m s/rad] (actuator order): force = kp (ctrl - q) - kv qdot."""
@@ -200,3 +214,28 @@ class MujocoPlant:
             return (f"base {height:.3f} m above the ground, below {FALL_HEIGHT_FRACTION:.0%} of its standing "
                     f"height {self.nominal_base_height:.3f} m")
         return None
+
+
+def apply_mismatch(spec, robot: RobotModel, mismatch) -> None:
+    """Make the simulated robot differ from the controller's model: every robot body's mass and inertia times
+    `mass_scale`, the trunk link's centre of mass moved by `trunk_com_offset` [m] (in its frame), the sliding
+    friction of the soles (which win the contact pair, priority 1) and of the terrain set to `friction`."""
+    s = mismatch.mass_scale
+    if s != 1.0:
+        for body in spec.bodies:
+            if body.name == "world" or body.mass == 0.0:
+                continue
+            body.mass = body.mass * s
+            body.inertia = np.asarray(body.inertia) * s
+            full = np.asarray(body.fullinertia)
+            if np.all(np.isfinite(full)):
+                body.fullinertia = full * s
+    if any(mismatch.trunk_com_offset):
+        trunk = spec.body(robot.profile.trunk_link)
+        trunk.ipos = np.asarray(trunk.ipos) + np.asarray(mismatch.trunk_com_offset)
+    if mismatch.friction is not None:
+        for geom in spec.geoms:
+            if geom.name in SOLE_GEOMS.values() or geom.name.startswith("terrain"):
+                friction = np.asarray(geom.friction, dtype=float).copy()
+                friction[0] = mismatch.friction
+                geom.friction = friction

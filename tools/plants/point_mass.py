@@ -16,6 +16,7 @@ import numpy as np
 
 from controller.support import Side, SupportRegion
 from controller.types import Command, Estimate, Phase
+from tools.plants.disturbances import Pushes, ZmpDisturbances
 
 
 HEIGHT_TIME_CONSTANT = 0.08  # [s]
@@ -40,10 +41,10 @@ class PointMassPlant:
         self.v_foot = {Side.LEFT: np.zeros(3), Side.RIGHT: np.zeros(3)}
         self.contact = {Side.LEFT: True, Side.RIGHT: True}
         self.com_height = self.p_com[2] - max(p_left[2], p_right[2])  # [m] over the support ground
-        self.disturbances = tuple(disturbances)
-        # One generator per noise disturbance, seeded from the scenario (or the run's seed): reproducible.
-        self._noise_rng = {i: np.random.default_rng(d.seed if d.seed is not None else seed)
-                           for i, d in enumerate(self.disturbances) if d.kind == "zmp_noise"}
+        self.zmp_disturbances = ZmpDisturbances(disturbances, seed, dt)
+        self.pushes = Pushes(disturbances, dt)
+        if self.pushes.bodies - {None}:
+            raise ValueError(f"the point mass has no bodies to push: {sorted(self.pushes.bodies - {None})}")
         self.zmp_actual = np.array([self.p_com[0], self.p_com[1], 0.0])
         self.force = np.zeros(3)
         self.stage_ns: dict[str, int] = {}
@@ -62,37 +63,18 @@ class PointMassPlant:
         down = [p for s, p in self.p_foot.items() if self.contact[s]]
         return SupportRegion.of_soles(self.sole, down)
 
-    def _zmp_disturbance(self, t: float) -> np.ndarray:
-        delta = np.zeros(2)
-        for i, d in enumerate(self.disturbances):
-            if d.kind == "zmp_offset" and d.active(t):
-                delta += d.offset
-            elif d.kind == "zmp_noise":
-                draw = self._noise_rng[i].uniform(-1.0, 1.0, 2)  # drawn every tick, used while active
-                if d.active(t):
-                    delta += np.asarray(d.amplitude) * draw
-        return delta
-
-    def _push(self, t: float) -> np.ndarray:
-        force = np.zeros(3)
-        for d in self.disturbances:
-            if d.kind == "push" and d.active(t):
-                force += d.force
-        return force
-
     def write(self, k: int, command: Command, est: Estimate) -> None:
         self._command = command
 
     def step(self, k: int) -> None:
         """Advance one tick [k dt, (k+1) dt) under the last command."""
         command = self._command
-        t = k * self.dt
         self._move_feet(command)
         support = self.support()
-        zmp = support.closest_point(command.zmp[:2] + self._zmp_disturbance(t))
+        zmp = support.closest_point(command.zmp[:2] + self.zmp_disturbances.at(k))
         ground = max(p[2] for s, p in self.p_foot.items() if self.contact[s])
         zeta = math.sqrt(self.gravity / (self.p_com[2] - ground))  # eq. 3, over the support ground
-        self.force = self._push(t)
+        self.force = self.pushes.at(k).get(None, np.zeros(3))
         zmp_effective = zmp - self.force[:2] / (self.mass * zeta * zeta)
         c, s = math.cosh(zeta * self.dt), math.sinh(zeta * self.dt)
         dx = self.p_com[:2] - zmp_effective
