@@ -1,13 +1,9 @@
 """Unitree G1 (example-robot-data `g1_29dof_rev_1_0.urdf`: 29 actuated joints, 33.3 kg, ~1.23 m, sole
 0.18 x 0.06 m from its four contact spheres). Sources and measurements behind these values: models/README.md."""
 
-import math
-
 from controller.footsteps import StepLimits
 from controller.types import WbcParams
 from models.profile import GaitSettings, JointGroup, RobotProfile
-
-_HZ = 2.0 * math.pi  # [rad/s] per Hz
 
 _POSTURE = {
     **{f"{s}_{j}_joint": v for s in ("left", "right")
@@ -40,11 +36,11 @@ PROFILE = RobotProfile(
     stance_width=0.237,
     posture=_POSTURE,
     joint_groups=(
-        JointGroup(r"_(hip|knee)_", natural_frequency=56.0 * _HZ, damping_ratio=3.5, armature=0.02),
-        JointGroup(r"_ankle_", natural_frequency=95.0 * _HZ, damping_ratio=6.0, armature=0.007),
-        JointGroup(r"^waist_", natural_frequency=80.0 * _HZ, damping_ratio=5.0, armature=0.01),
-        JointGroup(r"_wrist_", natural_frequency=18.0 * _HZ, damping_ratio=1.1, armature=0.004),
-        JointGroup(r"_(shoulder|elbow)_", natural_frequency=44.0 * _HZ, damping_ratio=2.7, armature=0.004),
+        JointGroup(r"_(hip|knee)_", natural_frequency=353.6, damping_ratio=3.536, armature=0.02),
+        JointGroup(r"_ankle_", natural_frequency=597.6, damping_ratio=5.976, armature=0.007),
+        JointGroup(r"^waist_", natural_frequency=500.0, damping_ratio=5.0, armature=0.01),
+        JointGroup(r"_wrist_", natural_frequency=111.8, damping_ratio=1.118, armature=0.004),
+        JointGroup(r"_(shoulder|elbow)_", natural_frequency=273.9, damping_ratio=2.739, armature=0.004),
     ),
     wbc=WbcParams(fixed_joints=r"_(shoulder|elbow|wrist)_", ankle_joints=r"^{side}_ankle_", stance_ankle_gain=0.3,
                   zmp_compensation_time=0.01, zmp_compensation_max=0.1, zmp_compensation_measured=1.0,

@@ -1,13 +1,9 @@
 """PAL Robotics TALOS (example-robot-data `talos_reduced_box.urdf`: 32 actuated joints, 90.3 kg, 1.67 m, box
 feet 0.21 x 0.13 m). Sources and measurements behind these values: models/README.md."""
 
-import math
-
 from controller.footsteps import StepLimits
 from controller.types import WbcParams
 from models.profile import GaitSettings, JointGroup, RobotProfile
-
-_HZ = 2.0 * math.pi  # [rad/s] per Hz
 
 # Half-sitting posture (knees bent ~0.86 rad), arms slightly abducted.
 _LEG = {"1": 0.0, "2": 0.0, "3": -0.411354, "4": 0.859395, "5": -0.448041, "6": -0.001708}
@@ -40,10 +36,10 @@ PROFILE = RobotProfile(
     stance_width=0.17,
     posture=_POSTURE,
     joint_groups=(
-        JointGroup(r"^(leg|torso)_", natural_frequency=50.0 * _HZ, damping_ratio=3.2, armature=0.1),
-        JointGroup(r"^arm_", natural_frequency=22.5 * _HZ, damping_ratio=1.4, armature=0.05),
-        JointGroup(r"^head_", natural_frequency=16.0 * _HZ, damping_ratio=1.0, armature=0.01),
-        JointGroup(r"^gripper_", natural_frequency=7.0 * _HZ, damping_ratio=0.45, armature=0.01),
+        JointGroup(r"^(leg|torso)_", natural_frequency=316.2, damping_ratio=3.162, armature=0.1),
+        JointGroup(r"^arm_", natural_frequency=141.4, damping_ratio=1.414, armature=0.05),
+        JointGroup(r"^head_", natural_frequency=100.0, damping_ratio=1.0, armature=0.01),
+        JointGroup(r"^gripper_", natural_frequency=44.72, damping_ratio=0.4472, armature=0.01),
     ),
     wbc=WbcParams(fixed_joints=r"^(arm|gripper|head)_", ankle_joints=r"^leg_{side}_[56]_joint",
                   stance_ankle_gain=0.3, zmp_compensation_time=0.01, zmp_compensation_max=0.1,

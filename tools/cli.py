@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tools.scenario import ScenarioError, check_output_dir, load
+from tools.scenario import ScenarioError, check_output_dir, load, run_length_limit
 
 PLANNERS = ("foot_guided", "preview")
 PROGRESS_AFTER = 2.0  # [s] of wall time before a run shows its progress bar
@@ -155,6 +155,8 @@ def execute(sc, out: Path, planner: str = "foot_guided", seed: int = 0, duration
 
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise BadInput(f"--duration: must be a finite number of seconds > 0 (got {duration!r})")
+    if duration is not None and duration > run_length_limit(sc.dt):
+        raise BadInput(f"--duration: must be <= {run_length_limit(sc.dt):g} s at dt = {sc.dt:g} s (got {duration!r})")
     check_output_dir(out)
     setup = build(sc, planner, seed, duration, viewer)
     rec = None

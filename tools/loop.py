@@ -174,7 +174,7 @@ def build(sc: Scenario, planner: str = "foot_guided", seed: int = 0, duration: f
           viewer: bool = False) -> Setup:
     """The plant (started), the walker and the planner of a scenario. Bad input (an unreachable goal, footsteps
     the robot cannot take, a run too long) raises ScenarioError before any tick."""
-    from tools.scenario import check_footsteps
+    from tools.scenario import check_footsteps, check_run_length
 
     profile = PROFILES[sc.robot]
     duration = duration if duration is not None else sc.duration
@@ -188,6 +188,7 @@ def build(sc: Scenario, planner: str = "foot_guided", seed: int = 0, duration: f
         allocator, plan = None, list(sc.walk.steps)
     else:
         allocator, plan = make_allocator(sc, profile, sole, start_feet)
+        check_run_length(sc, len(plan))  # a goal's step count is known only now
     capacity = max_ticks(sc, params, duration, len(plan))
     if capacity > MAX_TICKS:
         raise ScenarioError(f"{sc.path}: duration: {capacity} ticks of {sc.dt} s is more than {MAX_TICKS} "
