@@ -35,12 +35,15 @@ PROFILE = RobotProfile(
     com_height=0.66,
     stance_width=0.237,
     posture=_POSTURE,
+    # wn is set so that armature wn^2 is the stiffness the G1's walks were tuned with (2500 N m/rad on the legs
+    # and waist, 50 on the wrists, 300 on the shoulders and elbows) and zeta = wn x 0.01 s (kv = kp / 50):
+    # its stair walks do not survive a 1e-4 change of these gains (models/README.md, measured).
     joint_groups=(
-        JointGroup(r"_(hip|knee)_", natural_frequency=353.6, damping_ratio=3.536, armature=0.02),
-        JointGroup(r"_ankle_", natural_frequency=597.6, damping_ratio=5.976, armature=0.007),
-        JointGroup(r"^waist_", natural_frequency=500.0, damping_ratio=5.0, armature=0.01),
-        JointGroup(r"_wrist_", natural_frequency=111.8, damping_ratio=1.118, armature=0.004),
-        JointGroup(r"_(shoulder|elbow)_", natural_frequency=273.9, damping_ratio=2.739, armature=0.004),
+        JointGroup(r"_(hip|knee)_", natural_frequency=(2500 / 0.02) ** 0.5, damping_ratio=(2500 / 0.02) ** 0.5 / 100, armature=0.02),
+        JointGroup(r"_ankle_", natural_frequency=(2500 / 0.007) ** 0.5, damping_ratio=(2500 / 0.007) ** 0.5 / 100, armature=0.007),
+        JointGroup(r"^waist_", natural_frequency=(2500 / 0.01) ** 0.5, damping_ratio=(2500 / 0.01) ** 0.5 / 100, armature=0.01),
+        JointGroup(r"_wrist_", natural_frequency=(50 / 0.004) ** 0.5, damping_ratio=(50 / 0.004) ** 0.5 / 100, armature=0.004),
+        JointGroup(r"_(shoulder|elbow)_", natural_frequency=(300 / 0.004) ** 0.5, damping_ratio=(300 / 0.004) ** 0.5 / 100, armature=0.004),
     ),
     wbc=WbcParams(fixed_joints=r"_(shoulder|elbow|wrist)_", ankle_joints=r"^{side}_ankle_", stance_ankle_gain=0.3,
                   zmp_compensation_time=0.01, zmp_compensation_max=0.1, zmp_compensation_measured=1.0,
