@@ -1,17 +1,19 @@
-"""ZMP planners behind one interface: the foot-guided law and Kajita's preview control.
+"""ZMP planners behind one interface: the foot-guided law, Kajita's preview control and DCM tracking.
 
 The walker (controller.gait) hands a planner a `StepContext` every tick and gets back the desired ZMP and
 COM acceleration (x-y). Only the foot-guided planner can lengthen a step (`extends`): preview control
-follows a ZMP reference timed in advance.
+and DCM tracking follow a reference timed in advance.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from controller import foot_guided
+from controller import dcm, foot_guided
+from controller.support import Side
 from controller.types import Footstep
 
 
@@ -106,3 +108,137 @@ class PreviewPlanner:
 
     def zmp_for_time(self, ctx: StepContext, remaining_time: float) -> np.ndarray:  # pragma: no cover
         raise NotImplementedError("preview control follows a timed ZMP reference; it does not extend steps")
+
+
+# DCM error convergence rate k_xi [1/s] (controller.dcm eq. D8), one value for every robot. 3 /s halves a DCM
+# error in 0.23 s, well inside a step (0.8-1.2 s), and gives a ZMP feedback gain 1 + k_xi / omega of 1.5
+# (point mass, omega 5.7 /s) to 1.9 (TALOS, omega 3.4 /s): within the 1-3 used on HRP-4 by
+# lipm_walking_controller's stabilizer.
+DCM_GAIN = 3.0
+
+
+@dataclass(frozen=True)
+class DcmStep:
+    """One step of the DCM reference, in step-local time t [s] from its actual start (controller.dcm).
+
+    ZMP reference: from `p_from` to `p_pivot` over the double support `t_ds` (linear, eq. D5; step 0 from
+    standing: the cubic DCM transfer, eq. D6), then on `p_pivot` until `t_end` (eq. D4). `xi_ds_end` [m] is the
+    DCM at t_ds, `xi_eos` [m] at t_end."""
+
+    p_from: np.ndarray  # (2,) [m]
+    p_pivot: np.ndarray  # (2,) [m]
+    t_ds: float  # [s]
+    t_end: float  # [s]
+    xi_ds_end: np.ndarray  # (2,) [m]
+    xi_eos: np.ndarray  # (2,) [m]
+
+
+def dcm_plan(start_feet: dict, steps: list[Footstep], omega: float, step_duration: float, ds_duration: float,
+             first_step_extra: float = 0.0) -> tuple[list[DcmStep], np.ndarray]:
+    """The DCM reference of a fixed footstep plan, planned backward from rest (eqs. D3-D5).
+
+    ZMP reference points as preview control's (`zmp_reference`): each step's pivot foot; before the plan and
+    after it, the midpoint of the feet. After the last landing the ZMP moves to the final midpoint over
+    ds_duration [s] and the DCM comes to rest there. Step 0 lasts step_duration + first_step_extra [s], its
+    double support ds_duration + first_step_extra (the walker's first-step schedule). Returns (steps, rest
+    point (2,) [m])."""
+    feet = {side: np.asarray(p, dtype=float)[:2].copy() for side, p in start_feet.items()}
+    previous = 0.5 * (feet[Side.LEFT] + feet[Side.RIGHT])
+    geometry = []  # (p_from, p_pivot, t_ds, t_end)
+    for i, step in enumerate(steps):
+        pivot = feet[step.side.other].copy()
+        extra = first_step_extra if i == 0 else 0.0
+        geometry.append((previous, pivot, ds_duration + extra, step_duration + extra))
+        feet[step.side] = np.asarray(step.p_world, dtype=float)[:2].copy()
+        previous = pivot
+    rest = 0.5 * (feet[Side.LEFT] + feet[Side.RIGHT])
+    xi_next = dcm.ramp_start_dcm(previous, rest, ds_duration, rest, omega)  # at rest on `rest` afterwards
+    out = []
+    for p_from, pivot, t_ds, t_end in reversed(geometry):
+        xi_ds_end = dcm.step_dcm(pivot, xi_next, omega, t_ds, t_end)
+        out.append(DcmStep(p_from, pivot, t_ds, t_end, xi_ds_end, xi_next))
+        xi_next = dcm.ramp_start_dcm(p_from, pivot, t_ds, xi_ds_end, omega)
+    return out[::-1], rest
+
+
+class DcmPlanner:
+    """DCM tracking (controller.dcm, eq. D8) of a reference planned backward from rest over fixed footsteps.
+
+    Standing start: step 0's double support is a cubic DCM transfer (eq. D6) from the DCM measured at the
+    first tick (at rest) to the backward-planned DCM where single support begins; later double supports move
+    the ZMP reference linearly between the pivots (eq. D5, exact). The reference is indexed by the walker's
+    tick and anchored at each step's actual start: a new step is seen when the walker's landing tick
+    (tick + remaining_ticks) jumps forward by more than half a step. At that anchor the step's reference is
+    shifted by the measured pivot's offset from its planned point (a few mm of landing error on the full
+    body), so the ZMP reference sits on the real foot; no footstep or step time ever moves. Lift-off follows
+    the reference (its ZMP on the pivot sole), like PreviewPlanner. The command is not clipped."""
+
+    name = "dcm"
+    extends = False
+
+    def __init__(self, omega: float, dt: float, start_feet: dict, steps: list[Footstep], step_duration: float,
+                 ds_duration: float, first_step_extra: float = 0.0, k_xi: float = DCM_GAIN):
+        """omega [1/s] of the reference; dt [s]; start_feet {Side: (3,) [m]}; step_duration, ds_duration,
+        first_step_extra [s] as the walker schedules steps; k_xi [1/s] the DCM gain."""
+        for name, value in (("omega", omega), ("dt", dt), ("step_duration", step_duration), ("k_xi", k_xi)):
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+        if not 0.0 < ds_duration < step_duration:
+            raise ValueError(f"ds_duration must be in (0, step_duration), got {ds_duration!r}")
+        if not steps:
+            raise ValueError("DCM tracking needs a footstep plan")
+        self.omega, self.dt, self.k_xi = float(omega), float(dt), float(k_xi)
+        self.plan, self.rest = dcm_plan(start_feet, steps, self.omega, step_duration, ds_duration, first_step_extra)
+        self._new_step_jump = int(round(0.5 * step_duration / dt))  # [ticks]
+        self.step_index = -1  # before the first tick
+        self._anchor_tick = 0
+        self._landing_tick = 0
+        self._offset = np.zeros(2)  # measured pivot - planned pivot at the step's start [m]
+        self._xi_start = np.zeros(2)  # DCM measured at the first tick [m]
+        self._cache_tick = -1
+        self._ref = (np.zeros(2), np.zeros(2))
+
+    def _follow(self, ctx: StepContext) -> None:
+        landing_tick = ctx.tick + ctx.remaining_ticks
+        if self.step_index < 0 or landing_tick - self._landing_tick > self._new_step_jump:
+            if self.step_index < 0:
+                self._xi_start = np.array(ctx.cp, dtype=float)
+            self.step_index = min(self.step_index + 1, len(self.plan) - 1)
+            self._anchor_tick = ctx.tick
+            self._offset = np.asarray(ctx.p_pivot, dtype=float) - self.plan[self.step_index].p_pivot
+        self._landing_tick = landing_tick
+
+    def reference(self, ctx: StepContext) -> tuple[np.ndarray, np.ndarray]:
+        """(xi_ref (2,), p_ref (2,)) [m] at the context's tick."""
+        if ctx.tick == self._cache_tick:
+            return self._ref
+        self._follow(ctx)
+        s = self.plan[self.step_index]
+        t = (ctx.tick - self._anchor_tick) * self.dt
+        w = self.omega
+        if t >= s.t_ds:
+            xi, p = dcm.step_dcm(s.p_pivot, s.xi_eos, w, t, s.t_end), s.p_pivot
+        elif self.step_index == 0:
+            xi_ss = s.xi_ds_end + self._offset
+            xi, dxi = dcm.hermite_dcm(self._xi_start, np.zeros(2), xi_ss, w * (xi_ss - s.p_pivot - self._offset),
+                                      s.t_ds, t)
+            self._ref = (xi, dcm.zmp_of_dcm(xi, dxi, w))
+            self._cache_tick = ctx.tick
+            return self._ref
+        else:
+            xi, p = dcm.ramp_dcm(s.p_from, s.p_pivot, s.t_ds, s.xi_ds_end, w, t)
+        self._ref = (xi + self._offset, p + self._offset)
+        self._cache_tick = ctx.tick
+        return self._ref
+
+    def desired(self, ctx: StepContext) -> tuple[np.ndarray, np.ndarray]:
+        xi_ref, p_ref = self.reference(ctx)
+        zmp = dcm.feedback_zmp(p_ref, ctx.cp, xi_ref, ctx.zeta, self.k_xi)
+        return zmp, foot_guided.com_acceleration(ctx.p_com, zmp, ctx.zeta)
+
+    def may_lift_off(self, ctx: StepContext, pivot_sole) -> bool:
+        """Lift off once the reference ZMP is on the pivot sole (the reference times the double support)."""
+        return pivot_sole.contains(self.reference(ctx)[1])
+
+    def zmp_for_time(self, ctx: StepContext, remaining_time: float) -> np.ndarray:  # pragma: no cover
+        raise NotImplementedError("DCM tracking follows a timed reference; it does not extend steps")

@@ -82,14 +82,6 @@ def test_bad_option_is_one_line(capsys):
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
 
 
-def test_preview_on_a_full_body_robot_is_refused(capsys, scenarios_dir):
-    path = scenarios_dir / "talos_smoke.toml"
-    assert main(["run", str(path), "--planner", "preview", "--quiet", "--no-recording"]) == 2
-    assert capsys.readouterr().err.strip() == (
-        f"footguided: error: {path}: robot: preview control runs on the point mass only; driving the full-body "
-        f"controller with its COM pattern is not implemented (got 'talos')")
-
-
 def test_viewer_on_the_point_mass_is_refused(tmp_path, capsys, scenarios_dir):
     path = scenarios_dir / "paper_case_1.toml"
     out = tmp_path / "o"

@@ -16,7 +16,7 @@ import numpy as np
 
 from tools.scenario import ScenarioError, load
 
-PLANNERS = ("foot_guided", "preview")
+PLANNERS = ("foot_guided", "preview", "dcm")
 PROGRESS_AFTER = 2.0  # [s] of wall time before a run shows its progress bar
 PAPER_CASES = ("paper_case_1", "paper_case_2", "paper_case_3", "paper_case_4")
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
@@ -118,11 +118,9 @@ def execute(sc, out: Path, planner: str = "foot_guided", seed: int = 0, duration
     if viewer and sc.is_point_mass:
         raise BadInput(f"--viewer: the point mass has no MuJoCo scene to show; open {out / 'recording.rrd'} "
                        f"with rerun instead (got robot {sc.robot!r})")
-    if planner == "preview" and not sc.is_point_mass:
-        raise BadInput(f"{sc.path}: robot: preview control runs on the point mass only; driving the full-body "
-                       f"controller with its COM pattern is not implemented (got {sc.robot!r})")
-    if planner == "preview" and sc.walk.steps is None:
-        raise BadInput(f"{sc.path}: walk.goal: preview control needs a footstep list (got {list(sc.walk.goal)!r})")
+    if planner in ("preview", "dcm") and sc.walk.steps is None:
+        what = "preview control" if planner == "preview" else "DCM tracking"
+        raise BadInput(f"{sc.path}: walk.goal: {what} needs a footstep list (got {list(sc.walk.goal)!r})")
     out.mkdir(parents=True, exist_ok=True)
     update, close = _progress(quiet, sc.name)
     try:

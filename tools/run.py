@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.gait import Walker
-from controller.planners import FootGuidedPlanner, PreviewPlanner, zmp_reference
+from controller.planners import DcmPlanner, FootGuidedPlanner, PreviewPlanner, zmp_reference
 from controller.support import Side
 from controller.types import WalkParams
 from tools.scenario import Scenario, max_step_length
@@ -61,7 +61,14 @@ def make_planner(name: str, sc: Scenario, params: WalkParams, zeta: float, start
         ref = zmp_reference(start_feet, list(sc.walk.steps), step_ticks, ramp_ticks=int(round(PREVIEW_DOUBLE_SUPPORT_FRACTION * step_ticks)),
                             tail_ticks=horizon_ticks)
         return PreviewPlanner(zeta, params.dt, ref)
-    raise ValueError(f"unknown planner {name!r} (foot_guided, preview)")
+    if name == "dcm":  # the same double-support timing as preview control's reference
+        if sc.walk.steps is None:
+            from tools.scenario import ScenarioError
+
+            raise ScenarioError(f"{sc.path}: walk.goal: DCM tracking needs a footstep list (got {list(sc.walk.goal)!r})")
+        return DcmPlanner(zeta, params.dt, start_feet, list(sc.walk.steps), params.step_duration,
+                          PREVIEW_DOUBLE_SUPPORT_FRACTION * params.step_duration, params.first_step_extra)
+    raise ValueError(f"unknown planner {name!r} (foot_guided, preview, dcm)")
 
 
 # Reach of each robot kind for online allocation (walk.goal) [m]; the stance comes from the initial feet.
