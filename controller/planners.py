@@ -122,7 +122,8 @@ class DcmStep:
     """One step of the DCM reference, in step-local time t [s] from its actual start (controller.dcm).
 
     ZMP reference: from `p_from` to `p_pivot` over the double support `t_ds` (linear, eq. D5; step 0 from
-    standing: the cubic DCM transfer, eq. D6), then on `p_pivot` until `t_end` (eq. D4). `xi_ds_end` [m] is the
+    standing: the cubic DCM transfer, eq. D6), then on `p_pivot` until `t_end` (eq. D4); t_ds = 0: on the
+    pivot from the start. `xi_ds_end` [m] is the
     DCM at t_ds, `xi_eos` [m] at t_end."""
 
     p_from: np.ndarray  # (2,) [m]
@@ -133,22 +134,27 @@ class DcmStep:
     xi_eos: np.ndarray  # (2,) [m]
 
 
-def dcm_plan(start_feet: dict, steps: list[Footstep], omega: float, step_duration: float, ds_duration: float,
+def dcm_plan(start_feet: dict, steps: list[Footstep], omega: float, step_duration: float,
+             transfer_duration: float, ds_duration: float = 0.0,
              first_step_extra: float = 0.0) -> tuple[list[DcmStep], np.ndarray]:
     """The DCM reference of a fixed footstep plan, planned backward from rest (eqs. D3-D5).
 
     ZMP reference points as preview control's (`zmp_reference`): each step's pivot foot; before the plan and
-    after it, the midpoint of the feet. After the last landing the ZMP moves to the final midpoint over
-    ds_duration [s] and the DCM comes to rest there. Step 0 lasts step_duration + first_step_extra [s], its
-    double support ds_duration + first_step_extra (the walker's first-step schedule). Returns (steps, rest
-    point (2,) [m])."""
+    after it, the midpoint of the feet (the rest point). Step 0 lasts step_duration + first_step_extra [s] (the
+    walker's first-step schedule) and begins with the standing transfer, transfer_duration + first_step_extra
+    [s] long. Later steps, and the stop after the last landing, move the ZMP reference linearly over
+    ds_duration [s]; 0 (the default) is the plain eq. D3-D4 scheme: the reference ZMP jumps to the new pivot at
+    each landing and xi_eos of the last step is the rest point. Returns (steps, rest point (2,) [m])."""
+    if not 0.0 <= ds_duration < step_duration or not 0.0 < transfer_duration < step_duration:
+        raise ValueError(f"need 0 <= ds_duration < step_duration and 0 < transfer_duration < step_duration, got "
+                         f"{ds_duration!r}, {transfer_duration!r}, {step_duration!r}")
     feet = {side: np.asarray(p, dtype=float)[:2].copy() for side, p in start_feet.items()}
     previous = 0.5 * (feet[Side.LEFT] + feet[Side.RIGHT])
     geometry = []  # (p_from, p_pivot, t_ds, t_end)
     for i, step in enumerate(steps):
         pivot = feet[step.side.other].copy()
-        extra = first_step_extra if i == 0 else 0.0
-        geometry.append((previous, pivot, ds_duration + extra, step_duration + extra))
+        t_ds = transfer_duration + first_step_extra if i == 0 else ds_duration
+        geometry.append((previous, pivot, t_ds, step_duration + (first_step_extra if i == 0 else 0.0)))
         feet[step.side] = np.asarray(step.p_world, dtype=float)[:2].copy()
         previous = pivot
     rest = 0.5 * (feet[Side.LEFT] + feet[Side.RIGHT])
@@ -165,8 +171,9 @@ class DcmPlanner:
     """DCM tracking (controller.dcm, eq. D8) of a reference planned backward from rest over fixed footsteps.
 
     Standing start: step 0's double support is a cubic DCM transfer (eq. D6) from the DCM measured at the
-    first tick (at rest) to the backward-planned DCM where single support begins; later double supports move
-    the ZMP reference linearly between the pivots (eq. D5, exact). The reference is indexed by the walker's
+    first tick (at rest) to the backward-planned DCM where single support begins. Later steps have the ZMP
+    reference on the pivot from the landing on (eqs. D3-D4; a linear double-support transfer, eq. D5, is
+    available through ds_duration). The reference is indexed by the walker's
     tick and anchored at each step's actual start: a new step is seen when the walker's landing tick
     (tick + remaining_ticks) jumps forward by more than half a step. At that anchor the step's reference is
     shifted by the measured pivot's offset from its planned point (a few mm of landing error on the full
@@ -177,18 +184,18 @@ class DcmPlanner:
     extends = False
 
     def __init__(self, omega: float, dt: float, start_feet: dict, steps: list[Footstep], step_duration: float,
-                 ds_duration: float, first_step_extra: float = 0.0, k_xi: float = DCM_GAIN):
-        """omega [1/s] of the reference; dt [s]; start_feet {Side: (3,) [m]}; step_duration, ds_duration,
-        first_step_extra [s] as the walker schedules steps; k_xi [1/s] the DCM gain."""
+                 transfer_duration: float, ds_duration: float = 0.0, first_step_extra: float = 0.0,
+                 k_xi: float = DCM_GAIN):
+        """omega [1/s] of the reference; dt [s]; start_feet {Side: (3,) [m]}; step_duration, first_step_extra
+        [s] as the walker schedules steps; transfer_duration, ds_duration [s] as in `dcm_plan`; k_xi [1/s]."""
         for name, value in (("omega", omega), ("dt", dt), ("step_duration", step_duration), ("k_xi", k_xi)):
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be finite and > 0, got {value!r}")
-        if not 0.0 < ds_duration < step_duration:
-            raise ValueError(f"ds_duration must be in (0, step_duration), got {ds_duration!r}")
         if not steps:
             raise ValueError("DCM tracking needs a footstep plan")
         self.omega, self.dt, self.k_xi = float(omega), float(dt), float(k_xi)
-        self.plan, self.rest = dcm_plan(start_feet, steps, self.omega, step_duration, ds_duration, first_step_extra)
+        self.plan, self.rest = dcm_plan(start_feet, steps, self.omega, step_duration, transfer_duration, ds_duration,
+                                        first_step_extra)
         self._new_step_jump = int(round(0.5 * step_duration / dt))  # [ticks]
         self.step_index = -1  # before the first tick
         self._anchor_tick = 0

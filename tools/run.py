@@ -61,13 +61,14 @@ def make_planner(name: str, sc: Scenario, params: WalkParams, zeta: float, start
         ref = zmp_reference(start_feet, list(sc.walk.steps), step_ticks, ramp_ticks=int(round(PREVIEW_DOUBLE_SUPPORT_FRACTION * step_ticks)),
                             tail_ticks=horizon_ticks)
         return PreviewPlanner(zeta, params.dt, ref)
-    if name == "dcm":  # the same double-support timing as preview control's reference
+    if name == "dcm":  # step 0's standing transfer as long as preview control's first double support
         if sc.walk.steps is None:
             from tools.scenario import ScenarioError
 
             raise ScenarioError(f"{sc.path}: walk.goal: DCM tracking needs a footstep list (got {list(sc.walk.goal)!r})")
         return DcmPlanner(zeta, params.dt, start_feet, list(sc.walk.steps), params.step_duration,
-                          PREVIEW_DOUBLE_SUPPORT_FRACTION * params.step_duration, params.first_step_extra)
+                          PREVIEW_DOUBLE_SUPPORT_FRACTION * params.step_duration,
+                          first_step_extra=params.first_step_extra)
     raise ValueError(f"unknown planner {name!r} (foot_guided, preview, dcm)")
 
 
