@@ -73,33 +73,104 @@ def zmp_reference(start_feet: dict, steps: list[Footstep], step_ticks: int, ramp
     return np.concatenate(rows)
 
 
+class StepClock:
+    """Which step of a fixed plan the walker is in, and the tick it started, seen from the `StepContext` alone:
+    a new step begins when the walker's landing tick (tick + remaining_ticks) jumps forward by more than half
+    a step (a landing re-schedules the next one a full step ahead; the walker's other changes of the landing
+    tick - a late touchdown, a delayed lift-off - move it by a tick at a time)."""
+
+    def __init__(self, n_steps: int, step_ticks: int):
+        self.n_steps = n_steps
+        self.jump = max(step_ticks // 2, 1)
+        self.index = -1
+        self.start_tick = 0
+        self._landing_tick = 0
+
+    def follow(self, ctx: StepContext) -> bool:
+        """Update from this tick's context; True on the first tick of a step (the first tick of the run too)."""
+        landing_tick = ctx.tick + ctx.remaining_ticks
+        new = self.index < 0 or landing_tick - self._landing_tick > self.jump
+        if new:
+            self.index = min(self.index + 1, self.n_steps - 1)
+            self.start_tick = ctx.tick
+        self._landing_tick = landing_tick
+        return new
+
+
+def step_supports(start_feet: dict, steps: list[Footstep], sole) -> list:
+    """Per step, the double-support region [m] at its start: the soles at the pivot and at the swing foot's
+    takeoff point, as planned (SupportRegion)."""
+    from controller.support import SupportRegion
+
+    feet = {side: np.asarray(p, dtype=float).copy() for side, p in start_feet.items()}
+    out = []
+    for step in steps:
+        out.append(SupportRegion.of_soles(sole, [feet[Side.LEFT], feet[Side.RIGHT]]))
+        feet[step.side] = np.asarray(step.p_world, dtype=float).copy()
+    return out
+
+
 class PreviewPlanner:
     """Kajita et al. 2003 preview control tracking a ZMP reference timed from the plan (controller.preview).
 
-    It needs the COM acceleration in the state: the plant's measured acceleration when it reports one, else
-    the model's own from the previous tick."""
+    With `measured_state` (the point mass) the servo is closed on the measured COM: position, velocity and the
+    plant's measured acceleration when it reports one, else the model's own from the previous tick. Without
+    it (full-body robots) preview control is the pattern generator it is in Kajita 2003, tracked by DCM
+    feedback (controller.dcm eq. D8, gain `k_xi`): the servo runs on its own model state, warm-started by
+    running it over one preview horizon of the reference's first point before tick 0 (from rest there, its
+    ZMP then stays within 2 mm of the reference instead of kicking metres off it in the first 20 ms: the
+    reference moves from tick 0 on and the servo anticipates), and the measured DCM is fed back against the
+    pattern's. Closed on the measured TALOS COM the servo diverged in 0.06 s (its ZMP gain on the COM velocity
+    is ~13 s), also with its command clipped to the support."""
 
     name = "preview"
     extends = False
 
-    def __init__(self, zeta: float, dt: float, reference_xy: np.ndarray, preview_time: float = 1.6):
+    def __init__(self, zeta: float, dt: float, reference_xy: np.ndarray, preview_time: float = 1.6,
+                 measured_state: bool = True, k_xi: float | None = None):
+        """k_xi [1/s]: the pattern-tracking DCM gain without `measured_state` (default DCM_GAIN)."""
         from controller.preview import PreviewControl  # the baseline is optional at import time
 
         self.control = PreviewControl(zeta, dt, preview_time)
         self.reference = reference_xy
+        self.measured_state = measured_state
+        self.k_xi = DCM_GAIN if k_xi is None else float(k_xi)
         self._last_acc = np.zeros(2)
+        self._started = False
 
     def window(self, tick: int) -> np.ndarray:
         n = self.control.horizon + 1
         idx = np.minimum(np.arange(tick, tick + n), len(self.reference) - 1)
         return self.reference[idx]
 
+    def _warm_start(self, p_com: np.ndarray) -> None:
+        """Run the model from rest at p_com over one horizon before tick 0, the reference there at its first
+        point (ZMP reference and COM are shifted together so that the first point is where the COM is)."""
+        c = self.control
+        offset = p_com - self.reference[0]
+        c.reset(p_com, np.zeros(2), np.zeros(2), p_com)
+        n = c.horizon
+        for k in range(-n, 0):
+            idx = np.clip(np.arange(k, k + n + 1), 0, len(self.reference) - 1)
+            x = c.state
+            c.step(x[0], x[1], x[2], self.reference[idx] + offset)
+        self._offset = offset
+
     def desired(self, ctx: StepContext) -> tuple[np.ndarray, np.ndarray]:
-        p, v = ctx.p_com, ctx.v_com
-        a = ctx.a_com if ctx.a_com is not None else self._last_acc
-        zmp, acc = self.control.step(p, v, a, self.window(ctx.tick))
-        self._last_acc = acc
-        return zmp, acc
+        if self.measured_state:
+            p, v = ctx.p_com, ctx.v_com
+            a = ctx.a_com if ctx.a_com is not None else self._last_acc
+            zmp, acc = self.control.step(p, v, a, self.window(ctx.tick))
+            self._last_acc = acc
+            return zmp, acc
+        if not self._started:
+            self._warm_start(np.asarray(ctx.p_com, dtype=float))
+            self._started = True
+        x = self.control.state
+        xi_pattern = dcm.dcm(x[0], x[1], self.control.zeta)
+        zmp_pattern, _ = self.control.step(x[0], x[1], x[2], self.window(ctx.tick) + self._offset)
+        zmp = dcm.feedback_zmp(zmp_pattern, ctx.cp, xi_pattern, ctx.zeta, self.k_xi)
+        return zmp, foot_guided.com_acceleration(ctx.p_com, zmp, ctx.zeta)
 
     def may_lift_off(self, ctx: StepContext, pivot_sole) -> bool:
         """Preview control times the double support in its reference: lift off once the reference is on the

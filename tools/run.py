@@ -60,7 +60,8 @@ def make_planner(name: str, sc: Scenario, params: WalkParams, zeta: float, start
         step_ticks = int(round(params.step_duration / params.dt))
         ref = zmp_reference(start_feet, list(sc.walk.steps), step_ticks, ramp_ticks=int(round(PREVIEW_DOUBLE_SUPPORT_FRACTION * step_ticks)),
                             tail_ticks=horizon_ticks)
-        return PreviewPlanner(zeta, params.dt, ref)
+        # The point mass clips the ZMP and reports the COM acceleration; a full body tracks a pattern.
+        return PreviewPlanner(zeta, params.dt, ref, measured_state=sc.is_point_mass)
     if name == "dcm":  # step 0's standing transfer as long as preview control's first double support
         if sc.walk.steps is None:
             from tools.scenario import ScenarioError
