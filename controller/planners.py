@@ -17,6 +17,13 @@ from controller.support import Side
 from controller.types import Footstep
 
 
+# DCM error convergence rate k_xi [1/s] (controller.dcm eq. D8), one value for every robot: 3 /s halves a DCM
+# error in 0.23 s, well inside a step (0.8-1.2 s). The ZMP feedback gain 1 + k_xi / omega is then 1.5 (point
+# mass, omega 5.7 /s) to 1.9 (TALOS, omega 3.4 /s); both numbers lie in the 1-3 range of the DCM gains
+# lipm_walking_controller's stabilizer runs HRP-4 with.
+DCM_GAIN = 3.0
+
+
 @dataclass
 class StepContext:
     tick: int
@@ -97,19 +104,6 @@ class StepClock:
         return new
 
 
-def step_supports(start_feet: dict, steps: list[Footstep], sole) -> list:
-    """Per step, the double-support region [m] at its start: the soles at the pivot and at the swing foot's
-    takeoff point, as planned (SupportRegion)."""
-    from controller.support import SupportRegion
-
-    feet = {side: np.asarray(p, dtype=float).copy() for side, p in start_feet.items()}
-    out = []
-    for step in steps:
-        out.append(SupportRegion.of_soles(sole, [feet[Side.LEFT], feet[Side.RIGHT]]))
-        feet[step.side] = np.asarray(step.p_world, dtype=float).copy()
-    return out
-
-
 class PreviewPlanner:
     """Kajita et al. 2003 preview control tracking a ZMP reference timed from the plan (controller.preview).
 
@@ -120,8 +114,8 @@ class PreviewPlanner:
     running it over one preview horizon of the reference's first point before tick 0 (from rest there, its
     ZMP then stays within 2 mm of the reference instead of kicking metres off it in the first 20 ms: the
     reference moves from tick 0 on and the servo anticipates), and the measured DCM is fed back against the
-    pattern's. Closed on the measured TALOS COM the servo diverged in 0.06 s (its ZMP gain on the COM velocity
-    is ~13 s), also with its command clipped to the support."""
+    pattern's. Closed on a measured full-body COM the servo diverges: its ZMP gain on the COM velocity is ~13 s,
+    and the whole body does not do within a tick what the model does."""
 
     name = "preview"
     extends = False
@@ -144,17 +138,14 @@ class PreviewPlanner:
         return self.reference[idx]
 
     def _warm_start(self, p_com: np.ndarray) -> None:
-        """Run the model from rest at p_com over one horizon before tick 0, the reference there at its first
-        point (ZMP reference and COM are shifted together so that the first point is where the COM is)."""
+        """Run the model from rest at p_com over one horizon before tick 0, the reference there held at its
+        first point; what the COM differs from that point at tick 0 is left to the DCM feedback."""
         c = self.control
-        offset = p_com - self.reference[0]
         c.reset(p_com, np.zeros(2), np.zeros(2), p_com)
         n = c.horizon
         for k in range(-n, 0):
-            idx = np.clip(np.arange(k, k + n + 1), 0, len(self.reference) - 1)
             x = c.state
-            c.step(x[0], x[1], x[2], self.reference[idx] + offset)
-        self._offset = offset
+            c.step(x[0], x[1], x[2], self.reference[np.clip(np.arange(k, k + n + 1), 0, len(self.reference) - 1)])
 
     def desired(self, ctx: StepContext) -> tuple[np.ndarray, np.ndarray]:
         if self.measured_state:
@@ -168,7 +159,7 @@ class PreviewPlanner:
             self._started = True
         x = self.control.state
         xi_pattern = dcm.dcm(x[0], x[1], self.control.zeta)
-        zmp_pattern, _ = self.control.step(x[0], x[1], x[2], self.window(ctx.tick) + self._offset)
+        zmp_pattern, _ = self.control.step(x[0], x[1], x[2], self.window(ctx.tick))
         zmp = dcm.feedback_zmp(zmp_pattern, ctx.cp, xi_pattern, ctx.zeta, self.k_xi)
         return zmp, foot_guided.com_acceleration(ctx.p_com, zmp, ctx.zeta)
 
@@ -180,12 +171,6 @@ class PreviewPlanner:
     def zmp_for_time(self, ctx: StepContext, remaining_time: float) -> np.ndarray:  # pragma: no cover
         raise NotImplementedError("preview control follows a timed ZMP reference; it does not extend steps")
 
-
-# DCM error convergence rate k_xi [1/s] (controller.dcm eq. D8), one value for every robot. 3 /s halves a DCM
-# error in 0.23 s, well inside a step (0.8-1.2 s), and gives a ZMP feedback gain 1 + k_xi / omega of 1.5
-# (point mass, omega 5.7 /s) to 1.9 (TALOS, omega 3.4 /s): within the 1-3 used on HRP-4 by
-# lipm_walking_controller's stabilizer.
-DCM_GAIN = 3.0
 
 
 @dataclass(frozen=True)
@@ -245,8 +230,7 @@ class DcmPlanner:
     first tick (at rest) to the backward-planned DCM where single support begins. Later steps have the ZMP
     reference on the pivot from the landing on (eqs. D3-D4; a linear double-support transfer, eq. D5, is
     available through ds_duration). The reference is indexed by the walker's
-    tick and anchored at each step's actual start: a new step is seen when the walker's landing tick
-    (tick + remaining_ticks) jumps forward by more than half a step. At that anchor the step's reference is
+    tick and anchored at each step's actual start (`StepClock`). At that anchor the step's reference is
     shifted by the measured pivot's offset from its planned point (a few mm of landing error on the full
     body), so the ZMP reference sits on the real foot; no footstep or step time ever moves. Lift-off follows
     the reference (its ZMP on the pivot sole), like PreviewPlanner. The command is not clipped."""
@@ -267,24 +251,21 @@ class DcmPlanner:
         self.omega, self.dt, self.k_xi = float(omega), float(dt), float(k_xi)
         self.plan, self.rest = dcm_plan(start_feet, steps, self.omega, step_duration, transfer_duration, ds_duration,
                                         first_step_extra)
-        self._new_step_jump = int(round(0.5 * step_duration / dt))  # [ticks]
-        self.step_index = -1  # before the first tick
-        self._anchor_tick = 0
-        self._landing_tick = 0
+        self.clock = StepClock(len(self.plan), int(round(step_duration / dt)))
         self._offset = np.zeros(2)  # measured pivot - planned pivot at the step's start [m]
         self._xi_start = np.zeros(2)  # DCM measured at the first tick [m]
         self._cache_tick = -1
         self._ref = (np.zeros(2), np.zeros(2))
 
     def _follow(self, ctx: StepContext) -> None:
-        landing_tick = ctx.tick + ctx.remaining_ticks
-        if self.step_index < 0 or landing_tick - self._landing_tick > self._new_step_jump:
-            if self.step_index < 0:
+        if self.clock.follow(ctx):
+            if self.clock.index == 0:
                 self._xi_start = np.array(ctx.cp, dtype=float)
-            self.step_index = min(self.step_index + 1, len(self.plan) - 1)
-            self._anchor_tick = ctx.tick
-            self._offset = np.asarray(ctx.p_pivot, dtype=float) - self.plan[self.step_index].p_pivot
-        self._landing_tick = landing_tick
+            self._offset = np.asarray(ctx.p_pivot, dtype=float) - self.plan[self.clock.index].p_pivot
+
+    @property
+    def step_index(self) -> int:
+        return self.clock.index
 
     def reference(self, ctx: StepContext) -> tuple[np.ndarray, np.ndarray]:
         """(xi_ref (2,), p_ref (2,)) [m] at the context's tick."""
@@ -292,7 +273,7 @@ class DcmPlanner:
             return self._ref
         self._follow(ctx)
         s = self.plan[self.step_index]
-        t = (ctx.tick - self._anchor_tick) * self.dt
+        t = (ctx.tick - self.clock.start_tick) * self.dt
         w = self.omega
         if t >= s.t_ds:
             xi, p = dcm.step_dcm(s.p_pivot, s.xi_eos, w, t, s.t_end), s.p_pivot
