@@ -60,10 +60,11 @@ class FootGuidedPlanner:
 
 
 def zmp_reference(start_feet: dict, steps: list[Footstep], step_ticks: int, ramp_ticks: int,
-                  tail_ticks: int) -> np.ndarray:
+                  tail_ticks: int, first_step_extra_ticks: int = 0) -> np.ndarray:
     """(K, 2) ZMP reference [m] per tick for preview control: the pivot foot during each step, reached by a
     linear ramp over the step's first `ramp_ticks` from the previous support point; before the plan and after
-    it, the midpoint of the feet. start_feet: {Side: p_world (3,)}."""
+    it, the midpoint of the feet. start_feet: {Side: p_world (3,)}. The first step and its ramp are
+    `first_step_extra_ticks` longer, as the walker schedules it (WalkParams.first_step_extra)."""
     feet = {side: np.asarray(p, dtype=float)[:2].copy() for side, p in start_feet.items()}
     points = [0.5 * (feet[steps[0].side] + feet[steps[0].side.other]) if steps else
               0.5 * sum(feet.values())]
@@ -73,8 +74,9 @@ def zmp_reference(start_feet: dict, steps: list[Footstep], step_ticks: int, ramp
     points.append(0.5 * sum(feet.values()))
     rows = []
     for i in range(1, len(points)):
-        duration = step_ticks if i < len(points) - 1 else tail_ticks
-        ramp = min(ramp_ticks, duration)
+        extra = first_step_extra_ticks if i == 1 else 0
+        duration = step_ticks + extra if i < len(points) - 1 else tail_ticks
+        ramp = min(ramp_ticks + extra, duration)
         w = np.minimum(np.arange(1, duration + 1) / ramp, 1.0)[:, None]
         rows.append(points[i - 1] + w * (points[i] - points[i - 1]))
     return np.concatenate(rows)

@@ -59,7 +59,7 @@ def make_planner(name: str, sc: Scenario, params: WalkParams, zeta: float, start
     if name == "preview":
         step_ticks = int(round(params.step_duration / params.dt))
         ref = zmp_reference(start_feet, list(sc.walk.steps), step_ticks, ramp_ticks=int(round(PREVIEW_DOUBLE_SUPPORT_FRACTION * step_ticks)),
-                            tail_ticks=horizon_ticks)
+                            tail_ticks=horizon_ticks, first_step_extra_ticks=int(round(params.first_step_extra / params.dt)))
         # The point mass clips the ZMP and reports the COM acceleration; a full body tracks a pattern.
         return PreviewPlanner(zeta, params.dt, ref, measured_state=sc.is_point_mass)
     if name == "dcm":  # step 0's standing transfer as long as preview control's first double support
