@@ -152,3 +152,28 @@ def test_dcm_with_online_allocation_is_refused(capsys, scenarios_dir):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1
     assert err.startswith(f"footguided: error: {path}: walk.goal: DCM tracking needs a footstep list")
+
+
+# ---- slow suite: full body --------------------------------------------------------------------------------
+@pytest.mark.slow
+@pytest.mark.parametrize("name,ss_mean", [("talos_flat", 0.0058), ("g1_flat", 0.0064)])
+def test_full_body_ten_step_walk_with_dcm(name, ss_mean, scenarios_dir):
+    """Measured single-support |desired ZMP - COP| means: TALOS 5.8 mm, G1 6.4 mm (foot-guided 7.3, 6.6)."""
+    r = run_scenario(load(scenarios_dir / f"{name}.toml"), "dcm")
+    assert r.completed, r.fall_reason
+    assert len(r.walker.landings) == 10
+    assert max(landing.error for landing in r.walker.landings) < 0.005
+    assert r.extra["zmp_tracking"]["single_support"]["mean"] < 1.2 * ss_mean
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("force,survives", [(110.0, True), (120.0, False)])
+def test_talos_lateral_push_with_dcm(force, survives, tmp_path, scenarios_dir):
+    """0.1 s on the base at mid single support (t = 1.75 s), toward the pivot's outside: DCM tracking survived
+    110 N and fell at 115 N (the foot-guided law: 115 N / 120 N)."""
+    text = (scenarios_dir / "talos_flat.toml").read_text()
+    path = tmp_path / "talos_push.toml"
+    path.write_text(text + f'\n[[disturbances]]\nkind = "push"\nstart = 1.75\nduration = 0.1\n'
+                           f'force = [0.0, {force}, 0.0]\n')
+    r = run_scenario(load(path), "dcm")
+    assert r.completed is survives, r.fall_reason
