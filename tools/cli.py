@@ -19,7 +19,7 @@ import numpy as np
 
 from tools.scenario import ScenarioError, check_output_dir, load, run_length_limit
 
-PLANNERS = ("foot_guided", "preview")
+PLANNERS = ("foot_guided", "preview", "dcm")
 PROGRESS_AFTER = 2.0  # [s] of wall time before a run shows its progress bar
 PAPER_CASES = ("paper_case_1", "paper_case_2", "paper_case_3", "paper_case_4")
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"

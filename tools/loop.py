@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.gait import Walker
-from controller.planners import FootGuidedPlanner, PreviewPlanner, zmp_reference
+from controller.planners import DcmPlanner, FootGuidedPlanner, PreviewPlanner, zmp_reference
 from controller.support import Side
 from controller.types import ControllerError, EventKind, Phase, WalkParams
 from models.profile import Profile
@@ -100,16 +100,21 @@ def walk_params(sc: Scenario, profile: Profile, sole) -> WalkParams:
 def make_planner(name: str, sc: Scenario, params: WalkParams, zeta: float, start_feet: dict, horizon_ticks: int):
     if name == "foot_guided":
         return FootGuidedPlanner()
+    if name in ("preview", "dcm") and sc.walk.steps is None:
+        what = "preview control" if name == "preview" else "DCM tracking"
+        raise ScenarioError(f"{sc.path}: walk.goal: {what} needs a footstep list (got {list(sc.walk.goal)!r})")
     if name == "preview":
-        if sc.walk.steps is None:
-            raise ScenarioError(f"{sc.path}: walk.goal: preview control needs a footstep list "
-                                f"(got {list(sc.walk.goal)!r})")
         step_ticks = int(round(params.step_duration / params.dt))
         ref = zmp_reference(start_feet, list(sc.walk.steps), step_ticks,
                             ramp_ticks=int(round(PREVIEW_DOUBLE_SUPPORT_FRACTION * step_ticks)),
-                            tail_ticks=horizon_ticks)
-        return PreviewPlanner(zeta, params.dt, ref)
-    raise ValueError(f"unknown planner {name!r} (foot_guided, preview)")
+                            tail_ticks=horizon_ticks, first_step_extra_ticks=int(round(params.first_step_extra / params.dt)))
+        # The point mass clips the ZMP and reports the COM acceleration; a full body tracks a pattern.
+        return PreviewPlanner(zeta, params.dt, ref, measured_state=sc.is_point_mass)
+    if name == "dcm":  # step 0's standing transfer as long as preview control's first double support
+        return DcmPlanner(zeta, params.dt, start_feet, list(sc.walk.steps), params.step_duration,
+                          PREVIEW_DOUBLE_SUPPORT_FRACTION * params.step_duration,
+                          first_step_extra=params.first_step_extra)
+    raise ValueError(f"unknown planner {name!r} (foot_guided, preview, dcm)")
 
 
 def make_allocator(sc: Scenario, profile: Profile, sole, start_feet: dict):
