@@ -1,4 +1,4 @@
-"""`footguided`: run a scenario, reproduce the paper's four cases, benchmark, export MJCF.
+"""`footguided`: run a scenario, reproduce the paper's four cases, sweep, benchmark, export MJCF.
 
 Exit codes: 0 the plan was completed and the robot is at rest, standing; 1 it fell or did not complete;
 2 bad input (one line on stderr naming the file, the key and the value).
@@ -55,6 +55,11 @@ def _parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="cost of the law, of preview control and of a tick (medians)")
     b.add_argument("--repeat", type=int, default=20000)
 
+    from tools.sweep import add_arguments as sweep_arguments
+
+    sweep_arguments(sub.add_parser("sweep", help="run a scenario over a grid or random draws of its keys: "
+                                                 "results.csv, report.md"))
+
     e = sub.add_parser("export-mjcf", help="write the MuJoCo model of a full-body scenario as XML")
     e.add_argument("scenario", type=Path)
     e.add_argument("--out", type=Path, required=True)
@@ -74,6 +79,10 @@ def main(argv: list[str] | None = None) -> int:
             return bench_main(args.repeat)
         if args.command == "export-mjcf":
             return cmd_export(args)
+        if args.command == "sweep":
+            from tools.sweep import cmd_sweep
+
+            return cmd_sweep(args)
     except (ScenarioError, BadInput) as e:
         print(f"footguided: error: {e}", file=sys.stderr)
         return 2

@@ -1,0 +1,315 @@
+"""`footguided sweep`: sweep files, expansion, both backends, resume, Ctrl-C, crashing runs, the report.
+
+The runs are the point mass of the paper's Case I pushed sideways (about half a second each): a 10 N push of
+0.1 s at t = 1.0 s knocks it over, the same push at 0.5 s or to the other side does not.
+"""
+
+import csv
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from tools.cli import main
+from tools.sweep import (check_path, expand, load_sweep, run_id, run_seed, set_path, split_key)
+from tools.sweep_report import largest_survived, wilson
+
+from conftest import ROOT, SCENARIOS
+
+BASE = SCENARIOS / "sweeps" / "bases" / "paper_case_1_push.toml"
+SMALL = """\
+seed = 3
+[[axes]]
+key = "disturbances.0.force.1"
+values = [-10.0, 10.0]
+[[axes]]
+key = "disturbances.0.start"
+values = [0.5, 1.0]
+"""
+HEADER = ["run", "disturbances.0.force.1", "disturbances.0.start", "seed", "exit", "completed", "fell",
+          "fall_reason", "steps_landed", "steps_planned", "max_cp_error", "ss_zmp_mean", "ss_zmp_p95",
+          "edge_contacts", "wall_time", "error"]
+
+
+def write_sweep(tmp_path, body: str, base=BASE, name="s.toml"):
+    p = tmp_path / name
+    p.write_text((f'base = "{base}"\n' if base is not None else "") + body)
+    return p
+
+
+def read_csv(path, timings=False) -> list[dict]:
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not timings:
+        for r in rows:
+            del r["wall_time"]
+    return rows
+
+
+# ---- sweep files ---------------------------------------------------------------------------------------
+AXIS = '[[axes]]\nkey = "walk.step_duration"\nvalues = [0.8]\n'
+ERRORS = [
+    ("unknown_top", 'colour = "red"\n' + SMALL, "colour: unknown key (got 'red')"),
+    ("bad_name", "name = 3\n" + AXIS, "name: must be a non-empty string (got 3)"),
+    ("seed", "seed = -1\n" + AXIS, "seed: must be an integer >= 0 (got -1)"),
+    ("samples", "samples = 1.5\n" + AXIS, "samples: must be an integer >= 0 (got 1.5)"),
+    ("no_axes", "seed = 0\n", "axes: must be a non-empty array of tables [[axes]] (got None)"),
+    ("axis_unknown", AXIS + "step = 2\n", "axes[0].step: unknown key (got 2)"),
+    ("axis_no_key", "[[axes]]\nvalues = [0.8]\n", "axes[0].key: is required (got None)"),
+    ("key_syntax", AXIS.replace("walk.step_duration", "walk..step_duration"),
+     'axes[0].key: must be a dotted path like "walk.step_duration" or "disturbances.0.force.1" '
+     "(got 'walk..step_duration')"),
+    ("missing_table", AXIS.replace("walk.step_duration", "wlak.step_duration"),
+     f"axes[0].key: not in the scenario {BASE}: wlak is not in the base scenario (got 'wlak.step_duration')"),
+    ("index_past_list", AXIS.replace("walk.step_duration", "disturbances.1.start"),
+     f"axes[0].key: not in the scenario {BASE}: disturbances has 1 item, no index 1 (got 'disturbances.1.start')"),
+    ("index_past_vector", AXIS.replace("walk.step_duration", "disturbances.0.force.3"),
+     f"axes[0].key: not in the scenario {BASE}: disturbances.0.force has 3 items, no index 3 "
+     "(got 'disturbances.0.force.3')"),
+    ("through_number", AXIS.replace("walk.step_duration", "walk.step_duration.x"),
+     f"axes[0].key: not in the scenario {BASE}: walk.step_duration is a number, not a table or a list "
+     "(got 'walk.step_duration.x')"),
+    ("name_on_list", AXIS.replace("walk.step_duration", "disturbances.first.start"),
+     f"axes[0].key: not in the scenario {BASE}: disturbances is a list: index it with a number, not 'first' "
+     "(got 'disturbances.first.start')"),
+    ("index_on_table", AXIS.replace("walk.step_duration", "walk.0"),
+     f"axes[0].key: not in the scenario {BASE}: walk is a table: name a key, not the index 0 (got 'walk.0')"),
+    ("two_kinds", AXIS + "range = [0.5, 1.0]\n",
+     "axes[0]: give exactly one of values, range, choices (got ['key', 'range', 'values'])"),
+    ("range_on_grid", '[[axes]]\nkey = "walk.step_duration"\nrange = [0.5, 1.0]\n',
+     "axes[0].range: is for random draws (samples > 0); the grid (samples = 0) takes values (got [0.5, 1.0])"),
+    ("values_on_samples", "samples = 2\n" + AXIS,
+     "axes[0].values: is for the grid (samples = 0); with samples > 0 give range or choices (got [0.8])"),
+    ("empty_values", AXIS.replace("[0.8]", "[]"), "axes[0].values: must be a non-empty list (got [])"),
+    ("bad_range", 'samples = 2\n[[axes]]\nkey = "walk.step_duration"\nrange = [1.0, 0.5]\n',
+     "axes[0].range: must be [lo, hi], finite numbers with lo < hi (got [1.0, 0.5])"),
+    ("empty_choices", 'samples = 2\n[[axes]]\nkey = "walk.step_duration"\nchoices = []\n',
+     "axes[0].choices: must be a non-empty list (got [])"),
+    ("repeated_key", AXIS + AXIS.replace("0.8", "0.9"), "axes[1].key: repeats axes[0].key (got 'walk.step_duration')"),
+    ("repeated_value", AXIS.replace("[0.8]", "[0.8, 0.7, 0.8]"), "axes[0].values: repeats 0.8 (got [0.8, 0.7, 0.8])"),
+    ("rejected_value", '[[axes]]\nkey = "disturbances.0.start"\nvalues = [0.5, -1.0]\n',
+     f"axes[0].values: disturbances.0.start = -1.0 is rejected: {BASE}: disturbances[0].start: must be >= 0 "
+     "(got -1.0)"),
+    ("rejected_range_end", 'samples = 3\n[[axes]]\nkey = "walk.step_duration"\nrange = [-0.1, 1.0]\n',
+     f"axes[0].range: walk.step_duration = -0.1 is rejected: {BASE}: walk.step_duration: must be > 0 (got -0.1)"),
+    ("omitted_key_typo", AXIS.replace("walk.step_duration", "walk.step_duraton"),
+     f"axes[0].values: walk.step_duraton = 0.8 is rejected: {BASE}: walk.step_duraton: unknown key (got 0.8)"),
+    ("rejected_combination",
+     '[[axes]]\nkey = "sole.length"\nvalues = [0.05, 0.09]\n[[axes]]\nkey = "sole.heel_to_point"\nvalues = [0.04, 0.08]\n',
+     f"run r0001 (sole.length = 0.05, sole.heel_to_point = 0.08) is rejected: {BASE}: sole.heel_to_point: "
+     "must be within the sole length 0.05 m (got 0.08)"),
+]
+
+
+@pytest.mark.parametrize("name,body,message", ERRORS, ids=[c[0] for c in ERRORS])
+def test_sweep_file_errors(tmp_path, capsys, name, body, message):
+    p = write_sweep(tmp_path, body)
+    out = tmp_path / "out"
+    assert main(["sweep", str(p), "--out", str(out), "--quiet"]) == 2
+    assert capsys.readouterr().err == f"footguided: error: {p}: {message}\n"
+    assert not out.exists()  # nothing ran, nothing was written
+
+
+def test_base_errors(tmp_path, capsys):
+    cases = [(write_sweep(tmp_path, AXIS, base=None, name="a.toml"), "base: is required (got None)"),
+             (write_sweep(tmp_path, AXIS, base="nope.toml", name="b.toml"),
+              f"base: cannot read {tmp_path / 'nope.toml'} (No such file or directory) (got 'nope.toml')"),
+             (write_sweep(tmp_path, AXIS, base=SCENARIOS / "sweeps" / "talos_lateral_push.toml", name="c.toml"),
+              f"base: the base scenario is rejected: {SCENARIOS / 'sweeps' / 'talos_lateral_push.toml'}: robot: "
+              f"is required (got None) (got '{SCENARIOS / 'sweeps' / 'talos_lateral_push.toml'}')")]
+    bad_toml = tmp_path / "d.toml"
+    bad_toml.write_text("axes = [\n")
+    for p, message in cases:
+        assert main(["sweep", str(p), "--out", str(tmp_path / "out")]) == 2
+        assert capsys.readouterr().err == f"footguided: error: {p}: {message}\n"
+    assert main(["sweep", str(bad_toml), "--out", str(tmp_path / "out")]) == 2
+    assert capsys.readouterr().err.startswith(f"footguided: error: {bad_toml}: not valid TOML (")
+
+
+def test_argument_errors(tmp_path, capsys, monkeypatch):
+    p = write_sweep(tmp_path, SMALL)
+    assert main(["sweep", str(p), "--out", str(tmp_path / "o"), "--workers", "0"]) == 2
+    assert capsys.readouterr().err == "footguided: error: --workers: must be >= 1 (got 0)\n"
+    monkeypatch.setitem(sys.modules, "ray", None)  # what `import ray` meets when the extra is not installed
+    assert main(["sweep", str(p), "--out", str(tmp_path / "o"), "--ray", "local"]) == 2
+    assert capsys.readouterr().err == ("footguided: error: --ray: ray is not installed; pip install -e '.[ray]' "
+                                       "(got 'local')\n")
+    assert not (tmp_path / "o").exists()
+
+
+def test_shipped_sweeps_are_valid():
+    counts = {p.stem: len(expand(load_sweep(p))) for p in sorted((SCENARIOS / "sweeps").glob("*.toml"))}
+    assert counts == {"g1_lateral_push": 18, "point_mass_push_samples": 40, "talos_forward_push": 18,
+                      "talos_lateral_push": 18, "talos_step_length": 16, "talos_step_timing": 20}
+
+
+# ---- paths and expansion -------------------------------------------------------------------------------
+def test_dotted_paths():
+    assert split_key("disturbances.0.force.1") == ("disturbances", 0, "force", 1)
+    assert split_key("walk.step_duration") == ("walk", "step_duration")
+    for bad in ("", "walk.", ".walk", "walk..x", "walk.-1", "walk.step duration"):
+        with pytest.raises(ValueError):
+            split_key(bad)
+    data = {"walk": {"steps": [{"at": [0.1, 0.2, 0.0]}]}, "dt": 0.001}
+    assert check_path(data, ("walk", "steps", 0, "at", 2)) is None
+    assert check_path(data, ("walk", "goal")) is None  # a key the base omits: the scenario loader decides
+    assert check_path(data, ("walk", "steps", 1, "at")) == "walk.steps has 1 item, no index 1"
+    assert check_path(data, ("dt", "x")) == "dt is a number, not a table or a list"
+    assert check_path(data, ("walk", "plan", "x")) == "walk.plan is not in the base scenario"
+    set_path(data, ("walk", "steps", 0, "at", 1), -0.3)
+    assert data["walk"]["steps"][0]["at"] == [0.1, -0.3, 0.0]
+
+
+def test_grid_expansion(tmp_path):
+    sweep = load_sweep(write_sweep(tmp_path, SMALL))
+    runs = expand(sweep)
+    assert [r.id for r in runs] == ["r0000", "r0001", "r0002", "r0003"]
+    assert [r.values for r in runs] == [(-10.0, 0.5), (-10.0, 1.0), (10.0, 0.5), (10.0, 1.0)]  # last axis fastest
+    for r in runs:
+        push = r.data["disturbances"][0]
+        assert push["force"] == [0.0, r.values[0], 0.0] and push["start"] == r.values[1]
+        assert r.seed == int(np.random.SeedSequence(3, spawn_key=(1, r.index)).generate_state(1, np.uint32)[0])
+    assert sweep.base["disturbances"][0]["force"] == [0.0, 0.0, 0.0]  # the base is left as it was
+    assert len({r.seed for r in runs}) == 4 and runs[0].seed == run_seed(3, 0) != run_seed(4, 0)
+    assert sweep.name == "s"
+    assert run_id(7, 10) == "r0007" and run_id(10000, 10001) == "r10000"
+
+
+def test_omitted_key_is_set(tmp_path):
+    runs = expand(load_sweep(write_sweep(tmp_path, '[[axes]]\nkey = "duration"\nvalues = [3.0, 4.0]\n')))
+    assert [r.data["duration"] for r in runs] == [3.0, 4.0]
+
+
+def test_samples_expansion(tmp_path):
+    body = ('samples = 200\nseed = {seed}\n[[axes]]\nkey = "disturbances.0.force.1"\nrange = [-20.0, 20.0]\n'
+            '[[axes]]\nkey = "walk.step_duration"\nchoices = [0.7, 0.8, 0.9]\n')
+    a = expand(load_sweep(write_sweep(tmp_path, body.format(seed=5), name="a.toml")))
+    b = expand(load_sweep(write_sweep(tmp_path, body.format(seed=5), name="b.toml")))
+    c = expand(load_sweep(write_sweep(tmp_path, body.format(seed=6), name="c.toml")))
+    assert len(a) == 200 and a[-1].id == "r0199"
+    assert [r.values for r in a] == [r.values for r in b] and [r.seed for r in a] == [r.seed for r in b]
+    assert [r.values for r in a] != [r.values for r in c]
+    forces = np.array([r.values[0] for r in a])
+    assert forces.min() >= -20.0 and forces.max() < 20.0 and forces.min() < -18 and forces.max() > 18
+    assert {r.values[1] for r in a} == {0.7, 0.8, 0.9}
+    assert all(r.data["walk"]["step_duration"] == r.values[1] for r in a)
+
+
+def test_wilson_and_largest_survived(tmp_path):
+    assert np.allclose(wilson(0, 10), (0.0, 0.27753), atol=1e-5)
+    assert np.allclose(wilson(5, 10), (0.23659, 0.76341), atol=1e-5)
+    assert np.allclose(wilson(10, 10), (0.72247, 1.0), atol=1e-5)
+    axis = load_sweep(write_sweep(tmp_path, SMALL.replace("[-10.0, 10.0]", "[-20.0, -10.0, 10.0, 20.0, 30.0]"))).axes[0]
+    ok = {-20.0: [0], -10.0: [0, 0], 10.0: [0, 0], 20.0: [0, 1], 30.0: [0, 0]}  # 20 fails once, 30 never
+    rows = [{"axes": [v], "row": {"exit": e}} for v, exits in ok.items() for e in exits]
+    assert largest_survived(axis, 0, rows) == {
+        "positive": {"largest_survived": 30.0, "smallest_failed": 20.0},
+        "negative": {"largest_survived": -20.0, "smallest_failed": None}}
+
+
+# ---- running ---------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The small sweep run once on one local worker: (sweep file, output folder, exit code)."""
+    tmp = tmp_path_factory.mktemp("sweep_ref")
+    p = write_sweep(tmp, SMALL)
+    out = tmp / "w1"
+    code = main(["sweep", str(p), "--out", str(out), "--workers", "1", "--quiet"])
+    return p, out, code
+
+
+def test_outputs(reference):
+    p, out, code = reference
+    assert code == 0
+    with open(out / "results.csv", newline="") as f:
+        assert next(csv.reader(f)) == HEADER
+    rows = read_csv(out / "results.csv")
+    assert [(r["run"], r["exit"], r["completed"], r["fell"]) for r in rows] == [
+        ("r0000", "0", "True", "False"), ("r0001", "0", "True", "False"),
+        ("r0002", "0", "True", "False"), ("r0003", "1", "False", "True")]
+    assert rows[3]["fall_reason"].startswith("COM") and rows[3]["steps_landed"] == "1"
+    assert all(r["steps_planned"] == "4" and r["error"] == "" and r["ss_zmp_mean"] == "" for r in rows)
+    rec = json.loads((out / "runs" / "r0003" / "run.json").read_text())
+    assert rec["axes"] == {"disturbances.0.force.1": 10.0, "disturbances.0.start": 1.0}
+    assert rec["scenario"]["disturbances"][0]["force"] == [0.0, 10.0, 0.0]
+    summary = json.loads((out / "runs" / "r0003" / "summary.json").read_text())
+    assert summary["fell"] and summary["seed"] == rec["seed"] == int(rows[3]["seed"])
+    assert sorted(x.name for x in (out / "runs" / "r0000").iterdir()) == ["run.json", "summary.json"]
+    report = (out / "report.md").read_text()
+    assert f"Made by `footguided sweep {p} --out {out} --workers 1 --quiet`" in report
+    assert "| 10 | 2 | 1 | 0.50 | 0.09 - 0.91 |" in report and "| 0.5 | 2 | 2 | 1.00 | 0.34 - 1.00 |" in report
+    assert ("- positive values: largest |value| at which every run completed: none; smallest |value| with a "
+            "failure: 10") in report
+    assert (out / "success_rate.png").stat().st_size > 1000 and (out / "survival_map.png").stat().st_size > 1000
+
+
+def test_two_workers_same_results(reference, tmp_path):
+    p, out, _ = reference
+    assert main(["sweep", str(p), "--out", str(tmp_path / "w2"), "--workers", "2", "--quiet"]) == 0
+    assert read_csv(tmp_path / "w2" / "results.csv") == read_csv(out / "results.csv")
+
+
+def test_ray_local_same_results(reference, tmp_path):
+    pytest.importorskip("ray", reason="ray is an optional extra (pip install -e '.[ray]'); CI installs it")
+    p, out, _ = reference
+    assert main(["sweep", str(p), "--out", str(tmp_path / "ray"), "--ray", "local", "--workers", "2",
+                 "--quiet"]) == 0
+    assert read_csv(tmp_path / "ray" / "results.csv") == read_csv(out / "results.csv")
+    assert "on Ray local, 2 CPUs" in (tmp_path / "ray" / "report.md").read_text()
+
+
+def test_out_folder_checks(reference, tmp_path, capsys):
+    p, out, _ = reference
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    assert main(["sweep", str(p), "--out", str(copy)]) == 2
+    assert capsys.readouterr().err == (f"footguided: error: --out: {copy} already holds a sweep (sweep.json); pass "
+                                       f"--resume to finish it or choose another folder (got '{copy}')\n")
+    other = write_sweep(tmp_path, SMALL.replace("seed = 3", "seed = 4"))
+    assert main(["sweep", str(other), "--out", str(copy), "--resume"]) == 2
+    assert capsys.readouterr().err == (f"footguided: error: --resume: {copy} holds a different sweep (its "
+                                       f"sweep.json does not match {other}) (got '{copy}')\n")
+    before = (copy / "results.csv").read_text()
+    assert main(["sweep", str(p), "--out", str(copy), "--resume", "--quiet"]) == 0  # nothing left to run
+    assert (copy / "results.csv").read_text() == before
+
+
+def test_interrupt_keeps_rows_and_resume_finishes(reference, tmp_path):
+    p, out, _ = reference
+    dest = tmp_path / "int"
+    env = dict(os.environ, MPLBACKEND="Agg")
+    proc = subprocess.Popen([sys.executable, "-m", "tools.cli", "sweep", str(p), "--out", str(dest),
+                             "--workers", "1", "--quiet"], cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not list(dest.glob("runs/*/run.json")) and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    kept = read_csv(dest / "results.csv", timings=True)
+    assert 1 <= len(kept) < 4 and len(kept) == len(list(dest.glob("runs/*/run.json")))
+    assert err.strip().startswith(f"footguided sweep: interrupted: {len(kept)} of 4 runs done")
+    assert not (dest / "report.md").exists()
+    assert main(["sweep", str(p), "--out", str(dest), "--resume", "--workers", "1", "--quiet"]) == 0
+    assert read_csv(dest / "results.csv") == read_csv(out / "results.csv")
+    after = {r["run"]: r["wall_time"] for r in read_csv(dest / "results.csv", timings=True)}
+    assert all(after[r["run"]] == r["wall_time"] for r in kept)  # the kept rows were not run again
+
+
+def test_crashing_run_is_a_row(tmp_path):
+    # A 1e9 m swing clearance passes the scenario checks but the law raises (the COM height goes negative).
+    p = write_sweep(tmp_path, '[[axes]]\nkey = "walk.swing_clearance"\nvalues = [0.02, 1e9]\n')
+    out = tmp_path / "crash"
+    assert main(["sweep", str(p), "--out", str(out), "--workers", "1", "--recordings", "--quiet"]) == 1
+    rows = read_csv(out / "results.csv")
+    assert rows[0]["exit"] == "0" and rows[0]["error"] == ""
+    assert rows[1]["exit"] == "1" and rows[1]["completed"] == ""
+    assert rows[1]["error"].startswith("ValueError: COM height over the ZMP plane must be > 0 m")
+    assert (out / "runs" / "r0000" / "recording.rrd").exists() and not (out / "runs" / "r0001" / "summary.json").exists()
+    assert "## Runs that raised" in (out / "report.md").read_text()

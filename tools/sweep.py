@@ -1,0 +1,691 @@
+"""`footguided sweep`: one scenario run over a grid (or random draws) of its keys, on a process pool or on Ray.
+
+A sweep file (TOML) names a base scenario and axes over its keys:
+
+    name = "talos-lateral-push"       # optional; default: the file's stem
+    base = "../talos_flat.toml"      # scenario file, relative to the sweep file
+    seed = 0                          # optional; the per-run seeds derive from it
+    samples = 0                       # 0: the full grid of the `values` axes; N > 0: N random draws
+    [[axes]]
+    key = "disturbances.0.force.1"    # dotted path into the scenario; numbers index lists
+    values = [-30.0, 30.0]            # grid; with samples > 0: range = [lo, hi] (uniform) | choices = [...]
+
+Key paths: every segment but the last must exist in the base file (a table key, or a list index within the
+list); the last may name a key the base omits (say `duration`), and the scenario loader then decides whether
+it is a scenario key. Every run's scenario is built and validated before the first run starts.
+
+Determinism: the grid is expanded in axis order, the last axis varying fastest; random draws come from
+`SeedSequence(seed, spawn_key=(0,))`, run i's seed from `SeedSequence(seed, spawn_key=(1, i))`. Run ids are
+`r0000`, `r0001`, ... in that order, and results.csv is sorted by run id: the same sweep and seed give the same
+file (the wall_time column aside) whatever the backend, the worker count or the order runs finish in.
+
+Outputs in --out DIR: results.csv (one row per finished run), runs/<run>/{run.json, summary.json} (plus
+recording.rrd and loci.png with --recordings), sweep.json (the expanded plan, checked by --resume), report.md
+and its figures. Exit codes: 0 every run has a row, 1 some run raised (its row has `error`), 2 bad input,
+130 interrupted (Ctrl-C / SIGTERM: pending runs are cancelled, finished rows kept; --resume finishes).
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import io
+import itertools
+import json
+import math
+import os
+import re
+import shlex
+import signal
+import sys
+import time
+import tomllib
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from tools.scenario import ScenarioError, parse
+
+SWEEP_KEYS = ("name", "base", "seed", "samples", "axes")
+AXIS_KEYS = ("key", "values", "range", "choices")
+RESULT_COLUMNS = ("seed", "exit", "completed", "fell", "fall_reason", "steps_landed", "steps_planned",
+                  "max_cp_error", "ss_zmp_mean", "ss_zmp_p95", "edge_contacts", "wall_time", "error")
+TIMING_COLUMNS = ("wall_time",)
+_SEGMENT = re.compile(r"[A-Za-z_][A-Za-z0-9_-]*|[0-9]+")
+
+
+class SweepError(ScenarioError):
+    """Bad sweep input; str() is the one-line message (a ScenarioError, so the CLI prints it and exits 2)."""
+
+
+@dataclass(frozen=True)
+class Axis:
+    key: str  # as written, e.g. "disturbances.0.force.1"
+    path: tuple  # str (table key) and int (list index) segments
+    values: tuple | None = None  # grid
+    range: tuple[float, float] | None = None  # uniform draws
+    choices: tuple | None = None  # uniform choice
+
+    @property
+    def kind(self) -> str:
+        return "values" if self.values is not None else ("range" if self.range is not None else "choices")
+
+    @property
+    def numeric(self) -> bool:
+        """True when every value the axis can take is a number (not a bool)."""
+        if self.range is not None:
+            return True
+        vals = self.values if self.values is not None else self.choices
+        return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals)
+
+
+@dataclass(frozen=True)
+class Sweep:
+    path: Path
+    name: str
+    base_path: Path
+    base: dict  # the base scenario's TOML tables
+    seed: int
+    samples: int
+    axes: tuple[Axis, ...]
+
+
+@dataclass(frozen=True)
+class Run:
+    id: str  # "r0007"
+    index: int
+    seed: int
+    values: tuple  # one per axis
+    data: dict  # the scenario's tables with the axis values set
+
+
+# ---- reading a sweep file -----------------------------------------------------------------------------
+def _fail(path: Path, key: str, problem: str, value) -> None:
+    raise SweepError(f"{path}: {key}: {problem} (got {value!r})")
+
+
+def split_key(key: str) -> tuple:
+    """'disturbances.0.force.1' -> ('disturbances', 0, 'force', 1); ValueError when it is no dotted path."""
+    parts = key.split(".")
+    if not key or any(_SEGMENT.fullmatch(p) is None for p in parts):
+        raise ValueError(key)
+    return tuple(int(p) if p.isdigit() else p for p in parts)
+
+
+def _dotted(path: tuple) -> str:
+    return ".".join(str(p) for p in path)
+
+
+def _describe(v) -> str:
+    if isinstance(v, dict):
+        return "a table"
+    if isinstance(v, list):
+        return "a list"
+    if isinstance(v, bool):
+        return "a boolean"
+    if isinstance(v, (int, float)):
+        return "a number"
+    if isinstance(v, str):
+        return "a string"
+    return type(v).__name__
+
+
+def check_path(base: dict, path: tuple) -> str | None:
+    """Why `path` is not a settable place in `base` (None when it is): every segment but the last must
+    exist; the last is a list index within its list or any key of a table."""
+    node = base
+    for depth, seg in enumerate(path):
+        here = _dotted(path[:depth]) or "(top level)"
+        last = depth == len(path) - 1
+        if isinstance(node, dict):
+            if isinstance(seg, int):
+                return f"{here} is a table: name a key, not the index {seg}"
+            if seg not in node:
+                return None if last else f"{_dotted(path[:depth + 1])} is not in the base scenario"
+            node = node[seg]
+        elif isinstance(node, list):
+            if not isinstance(seg, int):
+                return f"{here} is a list: index it with a number, not {seg!r}"
+            if seg >= len(node):
+                return f"{here} has {len(node)} item{'s' if len(node) != 1 else ''}, no index {seg}"
+            node = node[seg]
+        else:
+            return f"{here} is {_describe(node)}, not a table or a list"
+    return None
+
+
+def set_path(data: dict, path: tuple, value) -> None:
+    """Set data[path] = value in place (the path was checked with check_path)."""
+    node = data
+    for seg in path[:-1]:
+        node = node[seg]
+    node[path[-1]] = copy.deepcopy(value)
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read and check a sweep file and its base scenario; raises SweepError (one line)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as e:
+        raise SweepError(f"{path}: cannot read the file ({e.strerror})") from None
+    except tomllib.TOMLDecodeError as e:
+        raise SweepError(f"{path}: not valid TOML ({e})") from None
+    for k in data:
+        if k not in SWEEP_KEYS:
+            _fail(path, k, "unknown key", data[k])
+    name = data.get("name", path.stem)
+    if not isinstance(name, str) or not name:
+        _fail(path, "name", "must be a non-empty string", name)
+    if "base" not in data:
+        _fail(path, "base", "is required", None)
+    base_rel = data["base"]
+    if not isinstance(base_rel, str):
+        _fail(path, "base", "must be a string (a scenario file relative to the sweep file)", base_rel)
+    base_path = path.parent / base_rel
+    try:
+        base = tomllib.loads(base_path.read_text())
+    except OSError as e:
+        _fail(path, "base", f"cannot read {base_path} ({e.strerror})", base_rel)
+    except tomllib.TOMLDecodeError as e:
+        _fail(path, "base", f"{base_path} is not valid TOML ({e})", base_rel)
+    try:
+        parse(copy.deepcopy(base), base_path)
+    except ScenarioError as e:
+        _fail(path, "base", f"the base scenario is rejected: {e}", base_rel)
+    seed, samples = data.get("seed", 0), data.get("samples", 0)
+    for k, v in (("seed", seed), ("samples", samples)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            _fail(path, k, "must be an integer >= 0", v)
+    raw_axes = data.get("axes")
+    if not isinstance(raw_axes, list) or not raw_axes or not all(isinstance(a, dict) for a in raw_axes):
+        _fail(path, "axes", "must be a non-empty array of tables [[axes]]", raw_axes)
+    axes = tuple(_axis(path, i, a, base, base_path, samples) for i, a in enumerate(raw_axes))
+    for i, a in enumerate(axes):
+        for j in range(i):
+            if axes[j].path == a.path:
+                _fail(path, f"axes[{i}].key", f"repeats axes[{j}].key", a.key)
+    sweep = Sweep(path, name, base_path, base, seed, samples, axes)
+    _check_axis_values(sweep)
+    return sweep
+
+
+def _axis(path: Path, i: int, table: dict, base: dict, base_path: Path, samples: int) -> Axis:
+    where = f"axes[{i}]"
+    for k in table:
+        if k not in AXIS_KEYS:
+            _fail(path, f"{where}.{k}", "unknown key", table[k])
+    if "key" not in table:
+        _fail(path, f"{where}.key", "is required", None)
+    key = table["key"]
+    try:
+        if not isinstance(key, str):
+            raise ValueError(key)
+        segments = split_key(key)
+    except ValueError:
+        _fail(path, f"{where}.key", 'must be a dotted path like "walk.step_duration" or "disturbances.0.force.1"',
+              key)
+    why = check_path(base, segments)
+    if why is not None:
+        _fail(path, f"{where}.key", f"not in the scenario {base_path}: {why}", key)
+    given = [k for k in ("values", "range", "choices") if k in table]
+    if len(given) != 1:
+        _fail(path, where, "give exactly one of values, range, choices", sorted(table))
+    kind = given[0]
+    raw = table[kind]
+    if samples == 0 and kind != "values":
+        _fail(path, f"{where}.{kind}", "is for random draws (samples > 0); the grid (samples = 0) takes values",
+              raw)
+    if samples > 0 and kind == "values":
+        _fail(path, f"{where}.values", "is for the grid (samples = 0); with samples > 0 give range or choices",
+              raw)
+    if kind == "range":
+        if (not isinstance(raw, list) or len(raw) != 2
+                or any(isinstance(e, bool) or not isinstance(e, (int, float)) or not math.isfinite(e) for e in raw)
+                or not raw[0] < raw[1]):
+            _fail(path, f"{where}.range", "must be [lo, hi], finite numbers with lo < hi", raw)
+        return Axis(key, segments, range=(float(raw[0]), float(raw[1])))
+    if not isinstance(raw, list) or not raw:
+        _fail(path, f"{where}.{kind}", "must be a non-empty list", raw)
+    for j, v in enumerate(raw):
+        if any(type(u) is type(v) and u == v for u in raw[:j]):
+            _fail(path, f"{where}.{kind}", f"repeats {v!r}", raw)
+    return Axis(key, segments, **{kind: tuple(raw)})
+
+
+def _check_axis_values(sweep: Sweep) -> None:
+    """Each axis value alone on the base scenario (range: its two ends), so that an error names the axis."""
+    for i, a in enumerate(sweep.axes):
+        for v in (a.values or a.choices or a.range):
+            data = copy.deepcopy(sweep.base)
+            set_path(data, a.path, v)
+            try:
+                parse(data, sweep.base_path)
+            except ScenarioError as e:
+                raise SweepError(f"{sweep.path}: axes[{i}].{a.kind}: {a.key} = {v!r} is rejected: {e}") from None
+
+
+# ---- expansion ----------------------------------------------------------------------------------------
+def run_seed(sweep_seed: int, index: int) -> int:
+    """The seed of run `index`: 32 bits of SeedSequence(sweep_seed, spawn_key=(1, index))."""
+    return int(np.random.SeedSequence(sweep_seed, spawn_key=(1, index)).generate_state(1, np.uint32)[0])
+
+
+def axis_points(sweep: Sweep) -> list[tuple]:
+    """The axis values of every run, in run order."""
+    if sweep.samples == 0:
+        return list(itertools.product(*(a.values for a in sweep.axes)))
+    rng = np.random.default_rng(np.random.SeedSequence(sweep.seed, spawn_key=(0,)))
+    points = []
+    for _ in range(sweep.samples):
+        point = []
+        for a in sweep.axes:
+            if a.range is not None:
+                point.append(float(rng.uniform(*a.range)))
+            else:
+                point.append(a.choices[int(rng.integers(len(a.choices)))])
+        points.append(tuple(point))
+    return points
+
+
+def run_id(index: int, count: int) -> str:
+    return f"r{index:0{max(4, len(str(count - 1)))}d}"
+
+
+def expand(sweep: Sweep) -> list[Run]:
+    """Every run of the sweep, each scenario validated; SweepError names the run and its values."""
+    points = axis_points(sweep)
+    runs = []
+    for index, values in enumerate(points):
+        data = copy.deepcopy(sweep.base)
+        for a, v in zip(sweep.axes, values):
+            set_path(data, a.path, v)
+        rid = run_id(index, len(points))
+        try:
+            parse(data, sweep.base_path)
+        except ScenarioError as e:
+            settings = ", ".join(f"{a.key} = {v!r}" for a, v in zip(sweep.axes, values))
+            raise SweepError(f"{sweep.path}: run {rid} ({settings}) is rejected: {e}") from None
+        runs.append(Run(rid, index, run_seed(sweep.seed, index), values, data))
+    return runs
+
+
+# ---- one run (in a worker) ----------------------------------------------------------------------------
+def _worker_init() -> None:
+    # Ctrl-C reaches the whole process group: the driver alone decides what to cancel.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+def run_one(task: dict) -> dict:
+    """Run one scenario; returns {"row": result columns, "summary": summary.json or None}. Never raises:
+    bad input becomes exit 2, any other exception exit 1, both with `error` set."""
+    import tempfile
+
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    from tools.cli import BadInput, execute
+
+    wall0 = time.perf_counter()
+    row = {"seed": task["seed"], "exit": None, "error": None}
+    summary = None
+    try:
+        sc = parse(task["data"], Path(task["base"]))
+        if task["out"] is not None:
+            _, summary = execute(sc, Path(task["out"]), seed=task["seed"], recording=True, quiet=True)
+        else:
+            with tempfile.TemporaryDirectory(prefix="footguided-sweep-") as tmp:
+                _, summary = execute(sc, Path(tmp), seed=task["seed"], recording=False, quiet=True)
+        row.update(summary_columns(summary))
+        row["exit"] = 0 if summary["completed"] else 1
+    except (ScenarioError, BadInput) as e:
+        row.update(exit=2, error=str(e))
+    except (Exception, SystemExit) as e:  # a crashing run is a row, never a lost sweep
+        row.update(exit=1, error=f"{type(e).__name__}: {e}".splitlines()[0])
+    row["wall_time"] = round(time.perf_counter() - wall0, 3)
+    return {"row": row, "summary": summary}
+
+
+def summary_columns(s: dict) -> dict:
+    """The results.csv columns taken from a summary.json (full-body-only entries are None on the point mass)."""
+    ss = (s.get("zmp_tracking") or {}).get("single_support") or {}
+    return {"completed": s["completed"], "fell": s["fell"], "fall_reason": s["fall_reason"],
+            "steps_landed": s["steps_landed"], "steps_planned": s["steps_planned"],
+            "max_cp_error": s["max_cp_error"], "ss_zmp_mean": ss.get("mean"), "ss_zmp_p95": ss.get("p95"),
+            "edge_contacts": s.get("edge_contacts")}
+
+
+def _lost_row(seed: int, e: BaseException) -> dict:
+    """The row of a run whose worker died or whose result never came back."""
+    row = {c: None for c in RESULT_COLUMNS}
+    row.update(seed=seed, exit=1, error=f"{type(e).__name__}: {e}".splitlines()[0] or type(e).__name__)
+    return row
+
+
+# ---- backends: each yields (task, result) as runs finish ----------------------------------------------
+class Backend:
+    label = ""
+    startup = 0.0  # [s] wall time to bring the backend up (Ray), 0 when not measured separately
+
+    def start(self) -> None:
+        pass
+
+    def results(self, tasks: list[dict]):
+        raise NotImplementedError
+
+    def stop(self) -> None:
+        pass
+
+
+class PoolBackend(Backend):
+    """A local ProcessPoolExecutor with the spawn context: MuJoCo and placo are not fork-safe once imported
+    (the driver has imported the scenario loader), and a spawned worker imports them afresh."""
+
+    def __init__(self, workers: int):
+        self.workers = workers
+        self.label = f"process pool, {workers} worker{'s' if workers != 1 else ''}"
+
+    def results(self, tasks):
+        import multiprocessing
+
+        ex = ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
+                                 initializer=_worker_init)
+        futures = {}
+        finished = False
+        try:
+            futures = {ex.submit(run_one, t): t for t in tasks}
+            for f in as_completed(futures):
+                t = futures[f]
+                try:
+                    res = f.result()
+                except Exception as e:  # the worker died (a crash in native code): the run is still a row
+                    res = {"row": _lost_row(t["seed"], e), "summary": None}
+                yield t, res
+            finished = True
+        finally:
+            if finished:
+                ex.shutdown(wait=True)
+            else:  # interrupted: cancel what is pending, stop the workers we started
+                procs = list((ex._processes or {}).values())
+                ex.shutdown(wait=False, cancel_futures=True)
+                for p in procs:
+                    if p.is_alive():
+                        p.terminate()
+                for p in procs:
+                    p.join(5.0)
+
+
+class RayBackend(Backend):
+    """Ray tasks of one CPU each: `local` starts a local instance (--workers CPUs), anything else is the
+    address of a running cluster (`ray start --head` there; its nodes need this package installed, and
+    --recordings needs DIR on a shared file system: summaries come back to the driver, recordings do not)."""
+
+    def __init__(self, address: str, workers: int | None, quiet: bool = True):
+        try:
+            import ray  # noqa: F401  (optional extra)
+        except ImportError:
+            raise SweepError(f"--ray: ray is not installed; pip install -e '.[ray]' (got {address!r})") from None
+        self.address, self.workers, self.quiet = address, workers, quiet
+        self.label = f"Ray local, {workers} CPUs" if address == "local" else f"Ray cluster at {address}"
+
+    def start(self) -> None:
+        import ray
+
+        wall0 = time.perf_counter()
+        import logging
+
+        # Ray's own start-up lines (INFO) only without --quiet; its token-authentication notice is a warning.
+        kwargs = {"include_dashboard": False, "log_to_driver": False,
+                  "logging_level": logging.ERROR if self.quiet else logging.INFO}
+        try:
+            if self.address == "local":
+                ray.init(num_cpus=self.workers, **kwargs)
+            else:
+                ray.init(address=self.address, **kwargs)
+        except Exception as e:
+            raise SweepError(f"--ray: cannot start or join Ray ({type(e).__name__}: "
+                             f"{str(e).splitlines()[0] if str(e) else ''}) (got {self.address!r})") from None
+        self.startup = time.perf_counter() - wall0
+
+    def results(self, tasks):
+        import ray
+
+        remote = ray.remote(num_cpus=1, max_retries=0)(run_one)
+        pending = []
+        try:
+            refs = {}
+            for t in tasks:
+                refs[remote.remote(t)] = t
+            pending = list(refs)
+            while pending:
+                ready, pending = ray.wait(pending, num_returns=1)
+                t = refs[ready[0]]
+                try:
+                    res = ray.get(ready[0])
+                except Exception as e:  # the worker died: the run is still a row
+                    res = {"row": _lost_row(t["seed"], e), "summary": None}
+                yield t, res
+        finally:
+            for r in pending:
+                ray.cancel(r, force=True)
+
+    def stop(self) -> None:
+        import ray
+
+        if ray.is_initialized():
+            ray.shutdown()
+
+
+# ---- the driver ---------------------------------------------------------------------------------------
+def _cell(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, (list, tuple, dict)):
+        return json.dumps(v)
+    return str(v)
+
+
+def csv_text(sweep: Sweep, rows: dict[str, dict]) -> str:
+    """results.csv: run, one column per axis (named by its key), then RESULT_COLUMNS; sorted by run id."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["run", *(a.key for a in sweep.axes), *RESULT_COLUMNS])
+    for rid in sorted(rows):
+        r = rows[rid]
+        w.writerow([rid, *(_cell(v) for v in r["axes"]), *(_cell(r["row"].get(c)) for c in RESULT_COLUMNS)])
+    return buf.getvalue()
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _plan(sweep: Sweep, runs: list[Run]) -> dict:
+    return json.loads(json.dumps({
+        "name": sweep.name, "sweep": str(sweep.path), "base": str(sweep.base_path), "seed": sweep.seed,
+        "samples": sweep.samples, "axes": [a.key for a in sweep.axes],
+        "runs": [{"run": r.id, "seed": r.seed, "values": list(r.values)} for r in runs]}))
+
+
+def _prepare(out: Path, sweep: Sweep, runs: list[Run], resume: bool) -> dict[str, dict]:
+    """Check DIR against the plan; returns the finished runs' records {run id: run.json} (resume)."""
+    plan = _plan(sweep, runs)
+    plan_file = out / "sweep.json"
+    done = {}
+    if plan_file.exists():
+        if not resume:
+            raise SweepError(f"--out: {out} already holds a sweep (sweep.json); pass --resume to finish it or "
+                             f"choose another folder (got {str(out)!r})")
+        try:
+            old = json.loads(plan_file.read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            raise SweepError(f"--out: {plan_file} is unreadable ({e}) (got {str(out)!r})") from None
+        if {k: v for k, v in old.items() if k != "sweep"} != {k: v for k, v in plan.items() if k != "sweep"}:
+            raise SweepError(f"--resume: {out} holds a different sweep (its sweep.json does not match "
+                             f"{sweep.path}) (got {str(out)!r})")
+        known = {r.id for r in runs}
+        for f in sorted((out / "runs").glob("*/run.json")):
+            try:
+                rec = json.loads(f.read_text())
+            except (OSError, json.JSONDecodeError):
+                continue  # a run cut off while writing: it runs again
+            if rec.get("run") in known:
+                done[rec["run"]] = {"axes": [rec["axes"][a.key] for a in sweep.axes], "row": rec["row"]}
+    elif out.exists() and (out / "runs").exists() and any((out / "runs").iterdir()):
+        raise SweepError(f"--out: {out}/runs is not empty but there is no sweep.json (got {str(out)!r})")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "runs").mkdir(exist_ok=True)
+    _write_atomic(plan_file, json.dumps(plan, indent=1) + "\n")
+    return done
+
+
+class _Progress:
+    """A tqdm bar over runs (done / failed / ETA) on a terminal, one line per run otherwise; nothing if quiet."""
+
+    def __init__(self, total: int, initial: int, failed: int, label: str, quiet: bool):
+        self.total, self.n, self.failed, self.quiet = total, initial, failed, quiet
+        self.t0, self.n0 = time.monotonic(), initial
+        self.bar = None
+        if not quiet and sys.stderr.isatty():
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, initial=initial, desc=label, unit="run", file=sys.stderr,
+                            dynamic_ncols=True)
+            self.bar.set_postfix(failed=failed)
+
+    def update(self, rid: str, row: dict) -> None:
+        self.n += 1
+        self.failed += row["exit"] != 0
+        if self.bar is not None:
+            self.bar.set_postfix(failed=self.failed, refresh=False)
+            self.bar.update(1)
+        elif not self.quiet:
+            rate = (self.n - self.n0) / max(time.monotonic() - self.t0, 1e-9)
+            eta = (self.total - self.n) / rate if rate > 0 else float("nan")
+            what = ("completed" if row["exit"] == 0 else
+                    f"error: {row['error']}" if row["error"] else f"fell: {row['fall_reason']}" if row["fell"]
+                    else "not completed")
+            print(f"{rid}: {what} [{self.n}/{self.total} done, {self.failed} failed, ETA {eta:.0f} s]",
+                  file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def run_sweep(sweep: Sweep, runs: list[Run], out: Path, backend: Backend, *, resume: bool = False,
+              recordings: bool = False, quiet: bool = True, command: str = "") -> int:
+    """Run what is not yet in `out`, writing each run's folder and results.csv as runs finish; then the
+    report. Returns the exit code (0, 1 when some run raised, 130 when interrupted)."""
+    backend.start()  # before anything is written: a backend that cannot start is bad input
+    try:
+        return _run(sweep, runs, out, backend, resume, recordings, quiet, command)
+    finally:
+        backend.stop()
+
+
+def _run(sweep, runs, out, backend, resume, recordings, quiet, command) -> int:
+    records = _prepare(out, sweep, runs, resume)
+    by_id = {r.id: r for r in runs}
+    pending = [r for r in runs if r.id not in records]
+    tasks = [{"run": r.id, "data": r.data, "base": str(sweep.base_path), "seed": r.seed,
+              "out": str(out / "runs" / r.id) if recordings else None} for r in pending]
+    _write_atomic(out / "results.csv", csv_text(sweep, records))
+    failed = sum(rec["row"]["exit"] != 0 for rec in records.values())
+    progress = _Progress(len(runs), len(records), failed, sweep.name, quiet)
+    wall0 = time.perf_counter()
+    interrupted = False
+    gen = backend.results(tasks) if tasks else iter(())
+    try:
+        for task, res in gen:
+            r = by_id[task["run"]]
+            run_dir = out / "runs" / r.id
+            run_dir.mkdir(parents=True, exist_ok=True)
+            if res["summary"] is not None:
+                _write_atomic(run_dir / "summary.json", json.dumps(res["summary"], indent=2) + "\n")
+            rec = {"run": r.id, "seed": r.seed, "axes": dict(zip((a.key for a in sweep.axes), r.values)),
+                   "row": res["row"], "scenario": r.data}
+            _write_atomic(run_dir / "run.json", json.dumps(rec, indent=1) + "\n")  # written last: the run is done
+            records[r.id] = {"axes": list(r.values), "row": res["row"]}
+            _write_atomic(out / "results.csv", csv_text(sweep, records))
+            progress.update(r.id, res["row"])
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        if hasattr(gen, "close"):
+            gen.close()
+        progress.close()
+    elapsed = time.perf_counter() - wall0
+    _write_atomic(out / "results.csv", csv_text(sweep, records))
+    if interrupted:
+        print(f"footguided sweep: interrupted: {len(records)} of {len(runs)} runs done, kept in "
+              f"{out / 'results.csv'}; --resume finishes the sweep", file=sys.stderr)
+        return 130
+    from tools.sweep_report import write_report
+
+    elapsed += backend.startup
+    meta = {"command": command, "backend": backend.label, "ran": len(tasks), "elapsed": elapsed,
+            "startup": backend.startup}
+    write_report(out, sweep, records, meta)
+    rows = [rec["row"] for rec in records.values()]
+    errors = sum(bool(r["error"]) for r in rows)
+    if not quiet:
+        done = sum(r["exit"] == 0 for r in rows)
+        fell = sum(bool(r.get("fell")) for r in rows)
+        rate = f"; {len(tasks) / elapsed * 3600:.0f} runs/hour ({backend.label})" if tasks and elapsed > 0 else ""
+        print(f"{sweep.name}: {len(rows)} runs, {done} completed, {fell} fell, {errors} raised{rate}; "
+              f"{out / 'results.csv'}, {out / 'report.md'}")
+    return 1 if errors else 0
+
+
+# ---- command line -------------------------------------------------------------------------------------
+def add_arguments(p) -> None:
+    p.add_argument("sweep", type=Path, help="sweep file (TOML)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: the cores)")
+    p.add_argument("--ray", metavar="ADDRESS|local", default=None,
+                   help="run on Ray: 'local' starts a local instance, else the address of a running cluster")
+    p.add_argument("--resume", action="store_true", help="skip the runs already in --out")
+    p.add_argument("--recordings", action="store_true", help="keep each run's recording.rrd and loci.png")
+    p.add_argument("--quiet", action="store_true")
+
+
+def _command(args) -> str:
+    parts = ["footguided", "sweep", str(args.sweep), "--out", str(args.out)]
+    if args.workers is not None:
+        parts += ["--workers", str(args.workers)]
+    if args.ray is not None:
+        parts += ["--ray", args.ray]
+    parts += [f for f, on in (("--resume", args.resume), ("--recordings", args.recordings),
+                              ("--quiet", args.quiet)) if on]
+    return shlex.join(parts)
+
+
+def _on_sigterm(signum, frame):
+    raise KeyboardInterrupt
+
+
+def cmd_sweep(args) -> int:
+    if args.workers is not None and args.workers < 1:
+        raise SweepError(f"--workers: must be >= 1 (got {args.workers})")
+    if args.ray is not None and not args.ray:
+        raise SweepError("--ray: give 'local' or the address of a running cluster (got '')")
+    sweep = load_sweep(args.sweep)
+    runs = expand(sweep)
+    workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
+    backend = RayBackend(args.ray, workers, args.quiet) if args.ray is not None else PoolBackend(workers)
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        return run_sweep(sweep, runs, args.out, backend, resume=args.resume, recordings=args.recordings,
+                         quiet=args.quiet, command=_command(args))
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+if __name__ == "__main__":
+    from tools.cli import main
+
+    raise SystemExit(main(["sweep", *sys.argv[1:]]))
