@@ -510,8 +510,8 @@ def _plan(sweep: Sweep, runs: list[Run]) -> dict:
         "runs": [{"run": r.id, "seed": r.seed, "values": list(r.values)} for r in runs]}))
 
 
-def _prepare(out: Path, sweep: Sweep, runs: list[Run], resume: bool) -> dict[str, dict]:
-    """Check DIR against the plan; returns the finished runs' records {run id: run.json} (resume)."""
+def _finished(out: Path, sweep: Sweep, runs: list[Run], resume: bool) -> dict[str, dict]:
+    """Check DIR against the plan (writing nothing); returns the finished runs {run id: {axes, row}}."""
     plan = _plan(sweep, runs)
     plan_file = out / "sweep.json"
     done = {}
@@ -536,9 +536,6 @@ def _prepare(out: Path, sweep: Sweep, runs: list[Run], resume: bool) -> dict[str
                 done[rec["run"]] = {"axes": [rec["axes"][a.key] for a in sweep.axes], "row": rec["row"]}
     elif out.exists() and (out / "runs").exists() and any((out / "runs").iterdir()):
         raise SweepError(f"--out: {out}/runs is not empty but there is no sweep.json (got {str(out)!r})")
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "runs").mkdir(exist_ok=True)
-    _write_atomic(plan_file, json.dumps(plan, indent=1) + "\n")
     return done
 
 
@@ -580,15 +577,20 @@ def run_sweep(sweep: Sweep, runs: list[Run], out: Path, backend: Backend, *, res
               recordings: bool = False, quiet: bool = True, command: str = "") -> int:
     """Run what is not yet in `out`, writing each run's folder and results.csv as runs finish; then the
     report. Returns the exit code (0, 1 when some run raised, 130 when interrupted)."""
-    backend.start()  # before anything is written: a backend that cannot start is bad input
+    records = _finished(out, sweep, runs, resume)
     try:
-        return _run(sweep, runs, out, backend, resume, recordings, quiet, command)
+        backend.start()  # before anything is written: a backend that cannot start is bad input
+        return _run(sweep, runs, out, backend, records, recordings, quiet, command)
+    except KeyboardInterrupt:  # while the backend was starting
+        print("footguided sweep: interrupted before any run started", file=sys.stderr)
+        return 130
     finally:
         backend.stop()
 
 
-def _run(sweep, runs, out, backend, resume, recordings, quiet, command) -> int:
-    records = _prepare(out, sweep, runs, resume)
+def _run(sweep, runs, out, backend, records, recordings, quiet, command) -> int:
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    _write_atomic(out / "sweep.json", json.dumps(_plan(sweep, runs), indent=1) + "\n")
     by_id = {r.id: r for r in runs}
     pending = [r for r in runs if r.id not in records]
     tasks = [{"run": r.id, "data": r.data, "base": str(sweep.base_path), "seed": r.seed,
@@ -673,8 +675,12 @@ def cmd_sweep(args) -> int:
         raise SweepError(f"--workers: must be >= 1 (got {args.workers})")
     if args.ray is not None and not args.ray:
         raise SweepError("--ray: give 'local' or the address of a running cluster (got '')")
-    sweep = load_sweep(args.sweep)
-    runs = expand(sweep)
+    try:
+        sweep = load_sweep(args.sweep)
+        runs = expand(sweep)
+    except KeyboardInterrupt:
+        print("footguided sweep: interrupted before any run started", file=sys.stderr)
+        return 130
     workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
     backend = RayBackend(args.ray, workers, args.quiet) if args.ray is not None else PoolBackend(workers)
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
