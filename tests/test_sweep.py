@@ -205,6 +205,7 @@ def test_wilson_and_largest_survived(tmp_path):
     assert np.allclose(wilson(0, 10), (0.0, 0.27753), atol=1e-5)
     assert np.allclose(wilson(5, 10), (0.23659, 0.76341), atol=1e-5)
     assert np.allclose(wilson(10, 10), (0.72247, 1.0), atol=1e-5)
+    assert all(wilson(k, n)[0] <= k / n <= wilson(k, n)[1] for n in range(1, 200) for k in range(n + 1))
     axis = load_sweep(write_sweep(tmp_path, SMALL.replace("[-10.0, 10.0]", "[-20.0, -10.0, 10.0, 20.0, 30.0]"))).axes[0]
     ok = {-20.0: [0], -10.0: [0, 0], 10.0: [0, 0], 20.0: [0, 1], 30.0: [0, 0]}  # 20 fails once, 30 never
     rows = [{"axes": [v], "row": {"exit": e}} for v, exits in ok.items() for e in exits]

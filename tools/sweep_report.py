@@ -23,7 +23,8 @@ def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
     denom = 1.0 + z * z / n
     centre = (p + z * z / (2 * n)) / denom
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # at k = 0 (k = n) the end is 0 (1) exactly; rounding would leave it a hair off and outside k / n
+    return (0.0 if k == 0 else max(0.0, centre - half)), (1.0 if k == n else min(1.0, centre + half))
 
 
 def _fmt(v) -> str:
@@ -96,6 +97,7 @@ def _success_figure(sweep, rows, path: Path) -> None:
         rate = [sum(g[2]) / len(g[2]) for g in groups]
         lo_hi = [wilson(sum(g[2]), len(g[2])) for g in groups]
         err = np.array([[r - lo for r, (lo, _) in zip(rate, lo_hi)], [hi - r for r, (_, hi) in zip(rate, lo_hi)]])
+        err = np.clip(err, 0.0, None)  # the interval holds its rate; rounding can put an end a hair inside
         ax.errorbar(xs, rate, yerr=err if len(groups) else None, fmt="o-", capsize=3)
         if groups and groups[0][1] is None:
             ax.set_xticks(xs, [g[0] for g in groups], rotation=30, fontsize=7)
