@@ -647,7 +647,7 @@ def _run(sweep, runs, out, backend, records, recordings, quiet, command) -> int:
 def add_arguments(p) -> None:
     p.add_argument("sweep", type=Path, help="sweep file (TOML)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
-    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: the cores)")
+    p.add_argument("--workers", type=int, default=None, help="local worker processes; with --ray local, its CPUs (default: the cores)")
     p.add_argument("--ray", metavar="ADDRESS|local", default=None,
                    help="run on Ray: 'local' starts a local instance, else the address of a running cluster")
     p.add_argument("--resume", action="store_true", help="skip the runs already in --out")
