@@ -27,6 +27,7 @@ and its figures. Exit codes: 0 every run has a row, 1 some run raised (its row h
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import csv
 import io
@@ -573,6 +574,44 @@ class _Progress:
             self.bar.close()
 
 
+class _Interrupts:
+    """SIGINT / SIGTERM as KeyboardInterrupt, held back while a finished run's files and its results.csv row
+    are written (so that the row and runs/<run>/run.json always agree)."""
+
+    def __init__(self):
+        self.critical = self.pending = False
+        self.previous = {}
+
+    def _handler(self, signum, frame):
+        if self.critical:
+            self.pending = True
+        else:
+            raise KeyboardInterrupt
+
+    def __enter__(self):
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self.previous[sig] = signal.signal(sig, self._handler)
+        return self
+
+    def __exit__(self, *exc):
+        for sig, h in self.previous.items():
+            signal.signal(sig, h)
+
+    @contextlib.contextmanager
+    def held(self):
+        self.critical = True
+        try:
+            yield
+        finally:
+            self.critical = False
+            if self.pending:
+                self.pending = False
+                raise KeyboardInterrupt
+
+
 def run_sweep(sweep: Sweep, runs: list[Run], out: Path, backend: Backend, *, resume: bool = False,
               recordings: bool = False, quiet: bool = True, command: str = "") -> int:
     """Run what is not yet in `out`, writing each run's folder and results.csv as runs finish; then the
@@ -588,6 +627,19 @@ def run_sweep(sweep: Sweep, runs: list[Run], out: Path, backend: Backend, *, res
         backend.stop()
 
 
+def _keep(out: Path, sweep: Sweep, r: Run, res: dict, records: dict) -> None:
+    """Write a finished run's folder, add its row and rewrite results.csv."""
+    run_dir = out / "runs" / r.id
+    run_dir.mkdir(parents=True, exist_ok=True)
+    if res["summary"] is not None:
+        _write_atomic(run_dir / "summary.json", json.dumps(res["summary"], indent=2) + "\n")
+    rec = {"run": r.id, "seed": r.seed, "axes": dict(zip((a.key for a in sweep.axes), r.values)),
+           "row": res["row"], "scenario": r.data}
+    _write_atomic(run_dir / "run.json", json.dumps(rec, indent=1) + "\n")  # the run is done once this exists
+    records[r.id] = {"axes": list(r.values), "row": res["row"]}
+    _write_atomic(out / "results.csv", csv_text(sweep, records))
+
+
 def _run(sweep, runs, out, backend, records, recordings, quiet, command) -> int:
     (out / "runs").mkdir(parents=True, exist_ok=True)
     _write_atomic(out / "sweep.json", json.dumps(_plan(sweep, runs), indent=1) + "\n")
@@ -601,25 +653,18 @@ def _run(sweep, runs, out, backend, records, recordings, quiet, command) -> int:
     wall0 = time.perf_counter()
     interrupted = False
     gen = backend.results(tasks) if tasks else iter(())
-    try:
-        for task, res in gen:
-            r = by_id[task["run"]]
-            run_dir = out / "runs" / r.id
-            run_dir.mkdir(parents=True, exist_ok=True)
-            if res["summary"] is not None:
-                _write_atomic(run_dir / "summary.json", json.dumps(res["summary"], indent=2) + "\n")
-            rec = {"run": r.id, "seed": r.seed, "axes": dict(zip((a.key for a in sweep.axes), r.values)),
-                   "row": res["row"], "scenario": r.data}
-            _write_atomic(run_dir / "run.json", json.dumps(rec, indent=1) + "\n")  # written last: the run is done
-            records[r.id] = {"axes": list(r.values), "row": res["row"]}
-            _write_atomic(out / "results.csv", csv_text(sweep, records))
-            progress.update(r.id, res["row"])
-    except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        if hasattr(gen, "close"):
-            gen.close()
-        progress.close()
+    with _Interrupts() as interrupts:
+        try:
+            for task, res in gen:
+                with interrupts.held():
+                    _keep(out, sweep, by_id[task["run"]], res, records)
+                progress.update(task["run"], res["row"])
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:
+            if hasattr(gen, "close"):
+                gen.close()
+            progress.close()
     elapsed = time.perf_counter() - wall0
     _write_atomic(out / "results.csv", csv_text(sweep, records))
     if interrupted:
@@ -666,10 +711,6 @@ def _command(args) -> str:
     return shlex.join(parts)
 
 
-def _on_sigterm(signum, frame):
-    raise KeyboardInterrupt
-
-
 def cmd_sweep(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise SweepError(f"--workers: must be >= 1 (got {args.workers})")
@@ -683,12 +724,8 @@ def cmd_sweep(args) -> int:
         return 130
     workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
     backend = RayBackend(args.ray, workers, args.quiet) if args.ray is not None else PoolBackend(workers)
-    previous = signal.signal(signal.SIGTERM, _on_sigterm)
-    try:
-        return run_sweep(sweep, runs, args.out, backend, resume=args.resume, recordings=args.recordings,
-                         quiet=args.quiet, command=_command(args))
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    return run_sweep(sweep, runs, args.out, backend, resume=args.resume, recordings=args.recordings,
+                     quiet=args.quiet, command=_command(args))
 
 
 if __name__ == "__main__":
