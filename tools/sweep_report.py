@@ -120,6 +120,7 @@ def _map_figure(sweep, rows, i: int, j: int, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     ai, aj = sweep.axes[i], sweep.axes[j]
+    grid = ai.range is None and aj.range is None
     xs = [float(r["axes"][i]) for r in rows]
     both = min(xs, default=0) < 0 < max(xs, default=0)
     panels = [("< 0", -1), ("> 0", 1)] if both else [("", 1)]
@@ -134,8 +135,8 @@ def _map_figure(sweep, rows, i: int, j: int, path: Path) -> None:
         pts = sorted(cells)
         frac = [sum(cells[p]) / len(cells[p]) for p in pts]
         sc = ax.scatter([p[0] for p in pts], [p[1] for p in pts], c=frac, cmap="RdYlGn", vmin=0, vmax=1,
-                        s=140 if ai.range is None and aj.range is None else 40, marker="s", edgecolors="k")
-        if len(pts) <= 60:  # label each cell with its count
+                        s=140 if grid else 40, marker="s" if grid else "o", edgecolors="k")
+        if len(pts) <= 60 and any(len(v) > 1 for v in cells.values()):  # label cells that pool several runs
             for (x, y), f in zip(pts, frac):
                 ax.annotate(f"{sum(cells[(x, y)])}/{len(cells[(x, y)])}", (x, y), textcoords="offset points",
                             xytext=(0, 9), ha="center", fontsize=7)
