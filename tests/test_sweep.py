@@ -244,7 +244,8 @@ def test_outputs(reference):
     assert sorted(x.name for x in (out / "runs" / "r0000").iterdir()) == ["run.json", "summary.json"]
     report = (out / "report.md").read_text()
     assert f"Made by `footguided sweep {p} --out {out} --workers 1 --quiet`" in report
-    assert "| 10 | 2 | 1 | 0.50 | 0.09 - 0.91 |" in report and "| 0.5 | 2 | 2 | 1.00 | 0.34 - 1.00 |" in report
+    assert "| 10 | 2 | 1 | 0.50 | 0.09 - 0.91 | - | 0.0 |" in report
+    assert "| 0.5 | 2 | 2 | 1.00 | 0.34 - 1.00 | - | 0.0 |" in report
     assert ("- positive values: largest |value| at which every run completed: none; smallest |value| with a "
             "failure: 10") in report
     assert (out / "success_rate.png").stat().st_size > 1000 and (out / "survival_map.png").stat().st_size > 1000

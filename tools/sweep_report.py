@@ -33,8 +33,8 @@ def _fmt(v) -> str:
     return str(v)
 
 
-def _groups(axis, idx: int, rows: list[dict]) -> list[tuple[str, float | None, list[bool]]]:
-    """(label, numeric position or None, [success...]) per axis value (per bin for a range axis)."""
+def _groups(axis, idx: int, rows: list[dict]) -> list[tuple[str, float | None, list[dict]]]:
+    """(label, numeric position or None, the rows there) per axis value (per bin for a range axis)."""
     if axis.range is not None:
         lo, hi = axis.range
         edges = np.linspace(lo, hi, RANGE_BINS + 1)
@@ -42,16 +42,14 @@ def _groups(axis, idx: int, rows: list[dict]) -> list[tuple[str, float | None, l
         for b in range(RANGE_BINS):
             inside = [r for r in rows if edges[b] <= r["axes"][idx] < edges[b + 1]
                       or (b == RANGE_BINS - 1 and r["axes"][idx] == hi)]
-            out.append((f"[{edges[b]:.4g}, {edges[b + 1]:.4g})", 0.5 * (edges[b] + edges[b + 1]),
-                        [r["row"]["exit"] == 0 for r in inside]))
+            out.append((f"[{edges[b]:.4g}, {edges[b + 1]:.4g})", 0.5 * (edges[b] + edges[b + 1]), inside))
         return out
     values = axis.values if axis.values is not None else axis.choices
     out = []
     for k, v in enumerate(values):
         same = [r for r in rows if type(r["axes"][idx]) is type(v) and r["axes"][idx] == v
                 or (axis.numeric and isinstance(r["axes"][idx], (int, float)) and r["axes"][idx] == v)]
-        out.append((_fmt(v) if _scalar(v) else f"#{k + 1}", float(v) if axis.numeric else None,
-                    [r["row"]["exit"] == 0 for r in same]))
+        out.append((_fmt(v) if _scalar(v) else f"#{k + 1}", float(v) if axis.numeric else None, same))
     return out
 
 
@@ -83,6 +81,12 @@ def largest_survived(axis, idx: int, rows: list[dict]) -> dict | None:
     return out
 
 
+def _mean_mm(rows: list[dict], column: str) -> str:
+    """The mean of a [m] result column over the runs that have it, in mm ('-' when none has it)."""
+    v = [r["row"][column] for r in rows if r["row"].get(column) is not None]
+    return f"{np.mean(v) * 1e3:.1f}" if v else "-"
+
+
 def _success_figure(sweep, rows, path: Path) -> None:
     import matplotlib
 
@@ -92,7 +96,8 @@ def _success_figure(sweep, rows, path: Path) -> None:
     n = len(sweep.axes)
     fig, axs = plt.subplots(1, n, figsize=(4.2 * n, 3.4), squeeze=False)
     for i, (axis, ax) in enumerate(zip(sweep.axes, axs[0])):
-        groups = [g for g in _groups(axis, i, rows) if g[2]]
+        groups = [(label, x, [r["row"]["exit"] == 0 for r in there]) for label, x, there in _groups(axis, i, rows)
+                  if there]
         xs = [g[1] if g[1] is not None else j for j, g in enumerate(groups)]
         rate = [sum(g[2]) / len(g[2]) for g in groups]
         lo_hi = [wilson(sum(g[2]), len(g[2])) for g in groups]
@@ -169,16 +174,21 @@ def write_report(out: Path, sweep, records: dict[str, dict], meta: dict) -> None
                   f"of wall time: {rate:.0f} runs per hour"
                   + (f" (backend start-up {meta['startup']:.1f} s included)" if meta.get("startup") else "") + ".",
                   ""]
-    lines += ["Success: exit 0 (plan completed, at rest, standing); 95% Wilson score intervals.", ""]
+    lines += ["Success: exit 0 (plan completed, at rest, standing); 95% Wilson score intervals. The error columns "
+              "are means over the runs of that value, fallen ones included (single-support |desired ZMP - "
+              "measured COP| on the full body; the capture point's largest miss at a landing).", ""]
     for i, axis in enumerate(sweep.axes):
-        lines += [f"## {axis.key}", "", "| value | runs | completed | rate | 95% interval |", "|---|---|---|---|---|"]
-        for label, _, succ in _groups(axis, i, rows):
+        lines += [f"## {axis.key}", "",
+                  "| value | runs | completed | rate | 95% interval | SS ZMP error, mean [mm] | max CP error [mm] |",
+                  "|---|---|---|---|---|---|---|"]
+        for label, _, there in _groups(axis, i, rows):
+            succ = [r["row"]["exit"] == 0 for r in there]
             if not succ:
-                lines.append(f"| {label} | 0 | 0 | - | - |")
+                lines.append(f"| {label} | 0 | 0 | - | - | - | - |")
                 continue
             lo, hi = wilson(sum(succ), len(succ))
             lines.append(f"| {label} | {len(succ)} | {sum(succ)} | {sum(succ) / len(succ):.2f} | "
-                         f"{lo:.2f} - {hi:.2f} |")
+                         f"{lo:.2f} - {hi:.2f} | {_mean_mm(there, 'ss_zmp_mean')} | {_mean_mm(there, 'max_cp_error')} |")
         best = largest_survived(axis, i, rows)
         lines.append("")
         listed = axis.values if axis.values is not None else axis.choices
