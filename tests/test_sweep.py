@@ -315,3 +315,43 @@ def test_crashing_run_is_a_row(tmp_path):
     assert rows[1]["error"].startswith("ValueError: COM height over the ZMP plane must be > 0 m")
     assert (out / "runs" / "r0000" / "recording.rrd").exists() and not (out / "runs" / "r0001" / "summary.json").exists()
     assert "## Runs that raised" in (out / "report.md").read_text()
+
+
+def _spawned_workers(pid: int) -> list[int]:
+    """Pids of the pool workers (multiprocessing spawn children) of process `pid`."""
+    out = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            stat = open(f"/proc/{d}/stat").read()
+            cmd = open(f"/proc/{d}/cmdline", "rb").read()
+        except OSError:
+            continue
+        if int(stat.rsplit(")", 1)[1].split()[1]) == pid and b"spawn_main" in cmd:
+            out.append(int(d))
+    return out
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="finds the pool's workers through /proc")
+def test_dead_worker_rows_are_rerun_by_resume(reference, tmp_path):
+    # A worker killed outright (as by a crash in native code) breaks the pool: the runs it took down are rows
+    # marked lost, the sweep ends with exit 1, and --resume runs them again.
+    p, out, _ = reference
+    dest = tmp_path / "dead"
+    proc = subprocess.Popen([sys.executable, "-m", "tools.cli", "sweep", str(p), "--out", str(dest),
+                             "--workers", "1", "--quiet"], cwd=ROOT, env=dict(os.environ, MPLBACKEND="Agg"),
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not list(dest.glob("runs/*/run.json")) and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.02)
+    workers = _spawned_workers(proc.pid)
+    assert len(workers) == 1
+    os.kill(workers[0], signal.SIGKILL)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1, err
+    rows = read_csv(dest / "results.csv")
+    assert len(rows) == 4 and rows[0]["error"] == ""
+    assert any(r["error"].startswith("BrokenProcessPool") for r in rows)
+    assert main(["sweep", str(p), "--out", str(dest), "--resume", "--workers", "1", "--quiet"]) == 0
+    assert read_csv(dest / "results.csv") == read_csv(out / "results.csv")

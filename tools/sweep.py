@@ -22,7 +22,8 @@ file (the wall_time column aside) whatever the backend, the worker count or the 
 Outputs in --out DIR: results.csv (one row per finished run), runs/<run>/{run.json, summary.json} (plus
 recording.rrd and loci.png with --recordings), sweep.json (the expanded plan, checked by --resume), report.md
 and its figures. Exit codes: 0 every run has a row, 1 some run raised (its row has `error`), 2 bad input,
-130 interrupted (Ctrl-C / SIGTERM: pending runs are cancelled, finished rows kept; --resume finishes).
+130 interrupted (Ctrl-C / SIGTERM: pending runs are cancelled, finished rows kept; --resume finishes, and
+also reruns the runs lost to a worker process that died).
 """
 
 from __future__ import annotations
@@ -358,9 +359,12 @@ def summary_columns(s: dict) -> dict:
 
 
 def _lost_row(seed: int, e: BaseException) -> dict:
-    """The row of a run whose worker died or whose result never came back."""
+    """The row of a run whose worker died or whose result never came back. A worker killed by a crash in
+    native code breaks the whole pool, so every run still pending gets such a row: `lost` marks them for
+    --resume to run again."""
     row = {c: None for c in RESULT_COLUMNS}
-    row.update(seed=seed, exit=1, error=f"{type(e).__name__}: {e}".splitlines()[0] or type(e).__name__)
+    row.update(seed=seed, exit=1, error=f"{type(e).__name__}: {e}".splitlines()[0] or type(e).__name__,
+               lost=True)
     return row
 
 
@@ -380,8 +384,9 @@ class Backend:
 
 
 class PoolBackend(Backend):
-    """A local ProcessPoolExecutor with the spawn context: MuJoCo and placo are not fork-safe once imported
-    (the driver has imported the scenario loader), and a spawned worker imports them afresh."""
+    """A local ProcessPoolExecutor with the spawn context: MuJoCo and placo are not fork-safe once imported,
+    and a driver may have imported them (the test suite runs full-body walks in-process); a spawned worker
+    imports them afresh."""
 
     def __init__(self, workers: int):
         self.workers = workers
@@ -397,7 +402,7 @@ class PoolBackend(Backend):
         try:
             futures = {ex.submit(run_one, t): t for t in tasks}
             for f in as_completed(futures):
-                t = futures[f]
+                t = futures.pop(f)  # a finished run's result is not kept past its row
                 try:
                     res = f.result()
                 except Exception as e:  # the worker died (a crash in native code): the run is still a row
@@ -461,7 +466,7 @@ class RayBackend(Backend):
             pending = list(refs)
             while pending:
                 ready, pending = ray.wait(pending, num_returns=1)
-                t = refs[ready[0]]
+                t = refs.pop(ready[0])
                 try:
                     res = ray.get(ready[0])
                 except Exception as e:  # the worker died: the run is still a row
@@ -533,7 +538,7 @@ def _finished(out: Path, sweep: Sweep, runs: list[Run], resume: bool) -> dict[st
                 rec = json.loads(f.read_text())
             except (OSError, json.JSONDecodeError):
                 continue  # a run cut off while writing: it runs again
-            if rec.get("run") in known:
+            if rec.get("run") in known and not rec["row"].get("lost"):
                 done[rec["run"]] = {"axes": [rec["axes"][a.key] for a in sweep.axes], "row": rec["row"]}
     elif out.exists() and (out / "runs").exists() and any((out / "runs").iterdir()):
         raise SweepError(f"--out: {out}/runs is not empty but there is no sweep.json (got {str(out)!r})")
