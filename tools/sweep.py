@@ -450,8 +450,12 @@ class RayBackend(Backend):
             else:
                 ray.init(address=self.address, **kwargs)
         except Exception as e:
+            # Ray 2.60 starts local instances with token authentication; a driver joining one sends its token
+            # (~/.ray/auth_token) only with RAY_AUTH_MODE=token, else the join fails as a connection error.
+            hint = ("; a cluster with token authentication needs RAY_AUTH_MODE=token here"
+                    if self.address != "local" and os.environ.get("RAY_AUTH_MODE") != "token" else "")
             raise SweepError(f"--ray: cannot start or join Ray ({type(e).__name__}: "
-                             f"{str(e).splitlines()[0] if str(e) else ''}) (got {self.address!r})") from None
+                             f"{str(e).splitlines()[0] if str(e) else ''}{hint}) (got {self.address!r})") from None
         self.startup = time.perf_counter() - wall0
 
     def results(self, tasks):

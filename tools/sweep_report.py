@@ -172,7 +172,7 @@ def write_report(out: Path, sweep, records: dict[str, dict], meta: dict) -> None
         rate = meta["ran"] / meta["elapsed"] * 3600 if meta["elapsed"] > 0 else float("nan")
         lines += [f"This invocation ran {meta['ran']} runs on {meta['backend']} in {meta['elapsed']:.1f} s "
                   f"of wall time: {rate:.0f} runs per hour"
-                  + (f" (backend start-up {meta['startup']:.1f} s included)" if meta.get("startup") else "") + ".",
+                  + (f" (backend start-up {meta['startup']:.1f} s included)" if meta.get("startup", 0) >= 0.05 else "") + ".",
                   ""]
     lines += ["Success: exit 0 (plan completed, at rest, standing); 95% Wilson score intervals. The error columns "
               "are means over the runs of that value, fallen ones included (single-support |desired ZMP - "
