@@ -1,4 +1,4 @@
-"""`footguided`: run a scenario, reproduce the paper's four cases, benchmark, export MJCF.
+"""`footguided`: run a scenario, reproduce the paper's four cases, sweep, benchmark, export MJCF.
 
 Exit codes: 0 the plan was completed and the robot is at rest, standing; 1 it fell or did not complete;
 2 bad input (one line on stderr naming the file, the key and the value); 130 interrupted (SIGINT / SIGTERM:
@@ -63,6 +63,11 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--repeat", type=int, default=20000)
     b.add_argument("--robots", default="talos,g1", help="full-body walks to time (comma-separated; '' for none)")
 
+    from tools.sweep import add_arguments as sweep_arguments
+
+    sweep_arguments(sub.add_parser("sweep", help="run a scenario over a grid or random draws of its keys: "
+                                                 "results.csv, report.md"))
+
     e = sub.add_parser("export-mjcf", help="write the MuJoCo model of a full-body scenario as XML")
     e.add_argument("scenario", type=Path)
     e.add_argument("--out", type=Path, required=True)
@@ -82,6 +87,10 @@ def main(argv: list[str] | None = None) -> int:
             return bench_main(args.repeat, _robot_list(args.robots))
         if args.command == "export-mjcf":
             return cmd_export(args)
+        if args.command == "sweep":
+            from tools.sweep import cmd_sweep
+
+            return cmd_sweep(args)
     except (ScenarioError, BadInput) as e:
         print(f"footguided: error: {e}", file=sys.stderr)
         return 2
