@@ -207,3 +207,14 @@ def test_connect_streams_the_run_live_to_a_rerun_server_and_still_writes_the_fil
         store = reader.store() if path != received else reader.stream().collect()
         rows = sum(c.num_rows for c in store.stream() if c.entity_path == "/world/com" and not c.is_static)
         assert rows == ticks, path
+
+
+def test_a_stance_the_robot_cannot_stand_in_is_bad_input(tmp_path, capsys):
+    path = tmp_path / "wide.toml"
+    path.write_text('robot = "talos"\n[initial]\nleft_foot = [0.0, 0.6, 0.0]\nright_foot = [0.0, -0.6, 0.0]\n'
+                    '[walk]\nstep_duration = 1.2\ngoal = [0.3, 0.0]\n')
+    assert main(["run", str(path), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and err.startswith(
+        f"footguided: error: {path}: initial: talos cannot stand with its soles there (standing IK: ")
+    assert err.strip().endswith("(got left_foot [0.0, 0.6, 0.0], right_foot [0.0, -0.6, 0.0])")

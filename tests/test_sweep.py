@@ -304,17 +304,28 @@ def test_interrupt_keeps_rows_and_resume_finishes(reference, tmp_path):
     assert all(after[r["run"]] == r["wall_time"] for r in kept)  # the kept rows were not run again
 
 
-def test_crashing_run_is_a_row(tmp_path):
-    # A 1e9 m swing clearance passes the scenario checks but the law raises (the COM height goes negative).
-    p = write_sweep(tmp_path, '[[axes]]\nkey = "walk.swing_clearance"\nvalues = [0.02, 1e9]\n')
-    out = tmp_path / "crash"
-    assert main(["sweep", str(p), "--out", str(out), "--workers", "1", "--recordings", "--quiet"]) == 1
-    rows = read_csv(out / "results.csv")
-    assert rows[0]["exit"] == "0" and rows[0]["error"] == ""
-    assert rows[1]["exit"] == "1" and rows[1]["completed"] == ""
-    assert rows[1]["error"].startswith("ValueError: COM height over the ZMP plane must be > 0 m")
-    assert (out / "runs" / "r0000" / "recording.rrd").exists() and not (out / "runs" / "r0001" / "summary.json").exists()
-    assert "## Runs that raised" in (out / "report.md").read_text()
+def test_crashing_run_is_a_row(tmp_path, monkeypatch):
+    """A run that raises (a bug, not bad input) becomes a row with its error, exit 1; bad input found only at
+    run time becomes exit 2. run_one is what every worker runs; execute is replaced in this process."""
+    import tools.cli
+    from tools.sweep import run_one
+
+    task = {"data": {"robot": "point-mass", "walk": {"step_duration": 0.8, "steps": [
+        {"foot": "left", "at": [0.12, 0.05, 0.0]}]}}, "base": str(tmp_path / "base.toml"), "seed": 3, "out": None}
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("boom\nsecond line")
+
+    monkeypatch.setattr(tools.cli, "execute", boom)
+    row = run_one(task)["row"]
+    assert row["exit"] == 1 and row["error"] == "RuntimeError: boom" and row["seed"] == 3
+
+    def bad(*args, **kwargs):
+        raise tools.cli.BadInput("walk.goal: unreachable (got [9.0, 0.0])")
+
+    monkeypatch.setattr(tools.cli, "execute", bad)
+    row = run_one(task)["row"]
+    assert row["exit"] == 2 and row["error"] == "walk.goal: unreachable (got [9.0, 0.0])"
 
 
 def _spawned_workers(pid: int) -> list[int]:

@@ -8,6 +8,7 @@ the outputs are still written).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import signal
@@ -156,9 +157,11 @@ class _Signals:
 
 
 def execute(sc, out: Path, planner: str = "foot_guided", seed: int = 0, duration: float | None = None,
-            recording: bool = True, quiet: bool = True, viewer: bool = False, live=None, stop=None):
+            recording: bool = True, quiet: bool = True, viewer: bool = False, live=None, stop=None,
+            signals: bool = True):
     """Run a scenario and write summary.json, loci.png and recording.rrd in `out` (also after a fall or an
-    interruption); returns (result, summary). live: extra rerun sinks (a viewer to stream to)."""
+    interruption); returns (result, summary). live: extra rerun sinks (a viewer to stream to); signals: SIGINT
+    and SIGTERM stop the run at the current tick (off in a sweep's workers: the sweep decides)."""
     from tools import figures, summary as summ
     from tools.loop import StopRequest, build, run
 
@@ -183,7 +186,7 @@ def execute(sc, out: Path, planner: str = "foot_guided", seed: int = 0, duration
     update, close = _progress(quiet, sc.name)
     stop = stop if stop is not None else StopRequest()
     try:
-        with _Signals(stop):
+        with _Signals(stop) if signals else contextlib.nullcontext():
             result = run(setup, update, rec, stop)
     finally:
         setup.plant.close()

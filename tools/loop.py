@@ -165,6 +165,10 @@ def _plant(sc: Scenario, seed: int, viewer: bool):
                                   sc.dt, viewer=viewer, mismatch=sc.model, seed=seed)
         except ViewerError as e:
             raise ScenarioError(str(e)) from None
+        except RuntimeError as e:  # placo: no standing pose puts the soles there
+            feet = [list(sc.initial.left_foot or ()), list(sc.initial.right_foot or ())]
+            raise ScenarioError(f"{sc.path}: initial: {robot.name} cannot stand with its soles there (standing "
+                                f"IK: {str(e).splitlines()[0]}) (got left_foot {feet[0]}, right_foot {feet[1]})") from None
         except KeyError as e:  # a pushed body the model does not have
             i = next(i for i, d in enumerate(sc.disturbances) if d.kind == "push" and d.body == e.args[0])
             raise ScenarioError(f"{sc.path}: disturbances[{i}].body: {robot.name} has no body named that "

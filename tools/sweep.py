@@ -335,10 +335,10 @@ def run_one(task: dict) -> dict:
     try:
         sc = parse(task["data"], Path(task["base"]))
         if task["out"] is not None:
-            _, summary = execute(sc, Path(task["out"]), seed=task["seed"], recording=True, quiet=True)
+            _, summary = execute(sc, Path(task["out"]), seed=task["seed"], recording=True, quiet=True, signals=False)
         else:
             with tempfile.TemporaryDirectory(prefix="footguided-sweep-") as tmp:
-                _, summary = execute(sc, Path(tmp), seed=task["seed"], recording=False, quiet=True)
+                _, summary = execute(sc, Path(tmp), seed=task["seed"], recording=False, quiet=True, signals=False)
         row.update(summary_columns(summary))
         row["exit"] = 0 if summary["completed"] else 1
     except (ScenarioError, BadInput) as e:
