@@ -17,9 +17,9 @@ import numpy as np
 
 from controller import foot_guided, landing
 from controller.planners import FootGuidedPlanner, StepContext
-from controller.support import Side, SupportRegion
+from controller.support import Side, SupportRegion, rotation_2d, sole_x_envelope
 from controller.tractor import VirtualTractor, clear_swing_path, swing_path
-from controller.types import Command, Estimate, Event, Footstep, Landing, WalkParams
+from controller.types import Command, Estimate, Event, Footstep, Landing, WalkParams, wrap_angle
 
 TOUCHDOWN_MIN_PROGRESS = 0.5  # tractor path fraction before which a swing-foot contact is not a touchdown
 TOUCHDOWN_GRACE = 0.2  # [s] a swing foot still in the air this long after T is put down where it is
@@ -76,10 +76,11 @@ class Walker:
         return None if self.done else self.steps[self.step_index]
 
     def support_region(self, est: Estimate, single_side: Side | None) -> SupportRegion:
-        sole = self.params.sole
+        sole, yaw = self.params.sole, est.yaw_world_foot
         if single_side is not None:
-            return SupportRegion.of_soles(sole, [est.p_world_foot[single_side]])
-        return SupportRegion.of_soles(sole, [est.p_world_foot[Side.LEFT], est.p_world_foot[Side.RIGHT]])
+            return SupportRegion.of_soles(sole, [est.p_world_foot[single_side]], [yaw[single_side]])
+        return SupportRegion.of_soles(sole, [est.p_world_foot[Side.LEFT], est.p_world_foot[Side.RIGHT]],
+                                      [yaw[Side.LEFT], yaw[Side.RIGHT]])
 
     def _zeta(self, p_com: np.ndarray, ground_height: float) -> float:
         """zeta recomputed from the current COM height over the pivot sole (eq. 3)."""
@@ -91,14 +92,15 @@ class Walker:
         if self.allocator is None or self.step_index < len(self.steps):
             return
         last = self.steps[-1].side if self.steps else None
-        step = self.allocator.next_step(est.p_world_foot, last)
+        step = self.allocator.next_step(est.p_world_foot, last, est.yaw_world_foot)
         if step is None:
             self.phase = SETTLE
             return
         self.steps.append(step)
         self.record_event(k, "footstep", f"next foothold: {step.side.value} at "
-                    f"({step.p_world[0]:.3f}, {step.p_world[1]:.3f}, {step.p_world[2]:.3f}) m",
-                    foot=step.side.value, at=step.p_world.tolist())
+                    f"({step.p_world[0]:.3f}, {step.p_world[1]:.3f}, {step.p_world[2]:.3f}) m"
+                    + (f", yaw {step.yaw:.3f} rad" if step.yaw != 0.0 else ""),
+                    foot=step.side.value, at=step.p_world.tolist(), yaw=step.yaw)
 
     def tick(self, k: int, est: Estimate) -> Command:
         if k == 0:
@@ -128,7 +130,8 @@ class Walker:
         pivot_z = est.p_world_foot[step.side.other][2]
         cp = p_com[:2] + v_com[:2] / self._zeta(p_com, pivot_z)
         landing = Landing(step.side, k, (k - self._step_start_tick) * self.params.dt,
-                          np.asarray(step.p_world, dtype=float), est.p_world_foot[step.side].copy(), cp)
+                          np.asarray(step.p_world, dtype=float), est.p_world_foot[step.side].copy(), cp,
+                          step.yaw, float(est.yaw_world_foot[step.side]))
         self.landings.append(landing)
         extended = self._step_extension_ticks * self.params.dt
         self.record_event(k, "landing", f"{step.side.value} foot landed: error {landing.error * 1e3:.2f} mm, "
@@ -178,13 +181,15 @@ class Walker:
         t_swing = time.perf_counter_ns()
         self.tick_ns["law"] = t_swing - t_law
         if self.phase == SINGLE and self._retarget_swing:
-            self._start_tractor(est.p_world_foot[swing], k)
+            self._start_tractor(est.p_world_foot[swing], k, est.yaw_world_foot[swing])
         if self.phase == SINGLE:
             p_ref, v_ref, a_ref = self.tractor.step((self._landing_tick - k) * p.dt, p.dt,
                                                     est.p_world_foot[swing], est.v_world_foot[swing])
             command.swing_p_ref, command.swing_v_ref, command.swing_a_ref = p_ref, v_ref, a_ref
             command.tractor_point = self.tractor.position.copy()
+            command.swing_yaw_ref, command.swing_yaw_rate_ref = self.tractor.yaw, self.tractor.yaw_rate
         else:
+            command.swing_yaw_ref = float(est.yaw_world_foot[swing])
             command.swing_p_ref = est.p_world_foot[swing].copy()
             command.swing_v_ref = np.zeros(3)
             command.swing_a_ref = np.zeros(3)
@@ -203,7 +208,12 @@ class Walker:
             return target
         rel = np.asarray(self.steps[following].p_world, dtype=float)[:2] - target
         growth = math.exp(zeta * self.params.step_duration)
-        return target + np.array([rel[0] / (growth - 1.0), rel[1] / (growth + 1.0)])
+        heading = 0.5 * (step.yaw + self.steps[following].yaw)  # the walk's direction over the two steps
+        if heading == 0.0:
+            return target + np.array([rel[0] / (growth - 1.0), rel[1] / (growth + 1.0)])
+        rot = rotation_2d(heading)
+        rel = rot.T @ rel  # forward / lateral in the walk's direction
+        return target + rot @ np.array([rel[0] / (growth - 1.0), rel[1] / (growth + 1.0)])
 
     def _extend(self, k, ctx, zmp, com_acc, region, outside):
         """Sec. II-C: lengthen the remaining time until the desired ZMP lies inside the region."""
@@ -247,7 +257,7 @@ class Walker:
         if float(np.linalg.norm(target - ctx.p_landing)) < 1e-4:
             return zmp, com_acc, region, outside
         z = float(self.ground.height_at(target[0])) if self.ground is not None else float(step.p_world[2])
-        new = Footstep(step.side, np.array([target[0], target[1], z]))
+        new = Footstep(step.side, np.array([target[0], target[1], z]), step.yaw)
         self.steps[self.step_index] = new
         self.record_event(k, "landing_modified", f"{step.side.value} landing moved from ({step.p_world[0]:.3f}, "
                     f"{step.p_world[1]:.3f}) to ({target[0]:.3f}, {target[1]:.3f}) m", old=step.p_world.tolist(),
@@ -262,28 +272,31 @@ class Walker:
     def _lift_off(self, k: int, est: Estimate, swing: Side) -> None:
         p = self.params
         step = self.current_step
-        path = self._start_tractor(est.p_world_foot[swing], k)
+        path = self._start_tractor(est.p_world_foot[swing], k, est.yaw_world_foot[swing])
         self.phase = SINGLE
         self._lift_tick = k
         self.record_event(k, "lift_off", f"{swing.value} foot lifted off", foot=swing.value, path=path.sample(48))
 
-    def _start_tractor(self, p_world_foot: np.ndarray, k: int):
-        """A tractor on a new path from the foot's current point to the current step's landing point (tick k)."""
+    def _start_tractor(self, p_world_foot: np.ndarray, k: int, yaw_foot: float = 0.0):
+        """A tractor on a new path from the foot's current point and heading yaw_foot [rad] to the current step's
+        landing point and heading (tick k). The ground under the sole is taken over the sole's world-x extent
+        at every heading it passes through."""
         p = self.params
+        yaw_end = yaw_foot + wrap_angle(self.current_step.yaw - yaw_foot)  # the short way round
+        heel, toe = sole_x_envelope(p.sole, yaw_foot, yaw_end)
         remaining = (self._landing_tick - k) * p.dt
         p_end = np.asarray(self.current_step.p_world, dtype=float) - np.array([0.0, 0.0, p.touchdown_depth])
         step_up = p_end[2] + p.touchdown_depth > p_world_foot[2] + STEP_UP_MIN
         if p.tow_clearance or (p.tow_clearance_up and step_up):
             path, raised = clear_swing_path(p_world_foot, p_end, self.ground, p.swing_clearance, remaining,
-                                            heel=p.sole.heel_to_point, toe=p.sole.toe_from_point,
-                                            mass=p.tractor_mass, alpha=p.tractor_alpha)
+                                            heel=heel, toe=toe, mass=p.tractor_mass, alpha=p.tractor_alpha)
             if raised > 0.0:
                 self.record_event(k, "swing_raised", f"swing path top raised by {raised * 1e3:.1f} mm "
                             f"(the towed foot would pass an edge lower than the clearance)", raised=raised)
         else:
-            path = swing_path(p_world_foot, p_end, self.ground, p.swing_clearance,
-                              heel=p.sole.heel_to_point, toe=p.sole.toe_from_point)
-        self.tractor = VirtualTractor(path, p.tractor_mass, p.tractor_alpha)
+            path = swing_path(p_world_foot, p_end, self.ground, p.swing_clearance, heel=heel, toe=toe)
+        self.tractor = VirtualTractor(path, p.tractor_mass, p.tractor_alpha, yaw_takeoff=float(yaw_foot),
+                                      yaw_landing=float(yaw_end))
         self.tractor.start()
         self._retarget_swing = False
         return path

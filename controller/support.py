@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import enum
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,6 +56,30 @@ class SoleShape:
         return local @ rot.T + np.asarray(p_world_point, dtype=float)[:2]
 
 
+def sole_x_extent(sole: SoleShape, yaw: float) -> tuple[float, float]:
+    """(behind, ahead) [m]: how far the sole turned by yaw [rad] reaches behind and ahead of its nominal point
+    in world x (at yaw 0: heel_to_point and toe_from_point)."""
+    c, s = abs(math.cos(yaw)), abs(math.sin(yaw))
+    half = 0.5 * sole.width
+    front = math.cos(yaw) >= 0.0
+    behind = (sole.heel_to_point if front else sole.toe_from_point) * c + half * s
+    ahead = (sole.toe_from_point if front else sole.heel_to_point) * c + half * s
+    return behind, ahead
+
+
+def sole_x_envelope(sole: SoleShape, yaw_a: float, yaw_b: float, samples: int = 9) -> tuple[float, float]:
+    """(behind, ahead) [m]: the largest x extent of the sole over headings from yaw_a to yaw_b [rad] (linear)."""
+    if yaw_a == yaw_b:
+        return sole_x_extent(sole, yaw_a)
+    ext = [sole_x_extent(sole, yaw_a + (yaw_b - yaw_a) * f) for f in np.linspace(0.0, 1.0, samples)]
+    return max(e[0] for e in ext), max(e[1] for e in ext)
+
+
+def rotation_2d(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s], [s, c]])
+
+
 def convex_hull(points_xy: np.ndarray) -> np.ndarray:
     """(M, 2) convex hull, counter-clockwise, of (N, 2) points (Andrew's monotone chain)."""
     pts = np.unique(np.asarray(points_xy, dtype=float), axis=0)
@@ -91,9 +116,12 @@ class SupportRegion:
         self._offsets = np.einsum("ij,ij->i", normals, self.vertices)
 
     @classmethod
-    def of_soles(cls, sole: SoleShape, points_world: list[np.ndarray]) -> "SupportRegion":
-        """The convex hull of the soles at these nominal points (cached: feet on the ground do not move)."""
-        return _hull_of_soles(sole, tuple(tuple(float(c) for c in p[:2]) for p in points_world))
+    def of_soles(cls, sole: SoleShape, points_world: list[np.ndarray], yaws=None) -> "SupportRegion":
+        """The convex hull of the soles at these nominal points, turned by `yaws` [rad] (one a point; None:
+        all 0) (cached: feet on the ground do not move)."""
+        if yaws is None:
+            yaws = (0.0,) * len(points_world)
+        return _hull_of_soles(sole, tuple((float(p[0]), float(p[1]), float(y)) for p, y in zip(points_world, yaws)))
 
     def signed_distance(self, p_xy: np.ndarray) -> float:
         """[m] > 0 outside (Euclidean distance to the polygon), <= 0 inside (minus the depth to the nearest edge)."""
@@ -127,6 +155,6 @@ class SupportRegion:
 
 
 @functools.lru_cache(maxsize=256)
-def _hull_of_soles(sole: SoleShape, points_xy: tuple[tuple[float, float], ...]) -> SupportRegion:
-    corners = np.concatenate([sole.corners_xy(np.array(p)) for p in points_xy])
+def _hull_of_soles(sole: SoleShape, poses: tuple[tuple[float, float, float], ...]) -> SupportRegion:
+    corners = np.concatenate([sole.corners_xy(np.array(p[:2]), p[2]) for p in poses])
     return SupportRegion(convex_hull(corners))

@@ -150,8 +150,9 @@ def swing_path(p_takeoff: np.ndarray, p_landing: np.ndarray, ground, clearance: 
 
     p_takeoff, p_landing: foot points [m] (world); ground: an object with `height_at(x)` and
     `max_height_between(x_a, x_b)` (models.terrain.Terrain) or None for flat ground at the takeoff height;
-    clearance h [m]; heel, toe [m]: the sole's extent behind and ahead of the foot point, so that the ground
-    "under the foot" at a path point is the highest ground under the whole sole there.
+    clearance h [m]; heel, toe [m]: the sole's extent behind and ahead of the foot point in world x, so that the
+    ground "under the foot" at a path point is the highest ground under the whole sole there (a foot that turns
+    over the swing: the largest extent over its headings, `controller.support.sole_x_envelope`).
 
     PC0 = takeoff, PC6 = landing; PC1 and PC5 straight above them, PC3 above the highest ground point PH (the
     closest to PC0 if tied), all at the top height zH + h; PC2 and PC4 halfway between PC1-PC3 and PC3-PC5, so
@@ -196,7 +197,7 @@ def _plateau_clearance_deficit(points, ground, z_high, clearance, z_takeoff, z_l
     if abs(z_high - z_takeoff) < 1e-9 or abs(z_high - z_landing) < 1e-9:
         return 0.0
     xs = points[:, 0]
-    lo, hi = xs - heel, xs + toe  # feet keep zero yaw (see _height_under_sole)
+    lo, hi = xs - heel, xs + toe  # the sole's world-x extent (see _height_under_sole)
     under = np.maximum(ground.height_at(lo), ground.height_at(hi))
     for e in ground.edges_x():
         across = (lo < e) & (e < hi)
@@ -213,7 +214,7 @@ def _highest_point(p0, direction, length, ground, heel, toe) -> tuple[float, flo
     """Along the swing line: (u of PH [m], its height [m], u where the highest plateau ends [m]).
 
     The ground under the sole at path abscissa u is the highest ground over [x - heel, x + toe], x the foot
-    point's world x there (feet keep zero yaw; the terrain varies with x only)."""
+    point's world x there (heel, toe: the sole's world-x extent over the swing; the terrain varies with x only)."""
     dx = direction[0]
     # Candidate abscissae: the ends and every terrain edge shifted by the sole extent.
     candidates = {0.0, length}
@@ -232,8 +233,8 @@ def _highest_point(p0, direction, length, ground, heel, toe) -> tuple[float, flo
 
 
 def _height_under_sole(p0, direction, u, ground, heel, toe) -> float:
-    """[m] the highest ground under the sole with its foot point at path abscissa u (feet keep zero yaw: the
-    sole spans [x - heel, x + toe] in world x whatever the swing direction)."""
+    """[m] the highest ground under the sole with its foot point at path abscissa u (the sole spans
+    [x - heel, x + toe] in world x whatever the swing direction)."""
     x = p0[0] + u * direction[0]
     x_at, h = ground.max_height_between(x - heel, x + toe)
     return h
@@ -254,7 +255,8 @@ class VirtualTractor:
     """
 
     def __init__(self, path: ArcLengthPath, mass: float = 1.0, alpha: float = 2.0 / 3.0,
-                 foot_mass: float = 1.0, min_time: float = 0.01):
+                 foot_mass: float = 1.0, min_time: float = 0.01, yaw_takeoff: float = 0.0,
+                 yaw_landing: float = 0.0):
         if not 0.0 < alpha < 1.0:
             raise ValueError(f"tractor alpha must be in (0, 1), got {alpha!r}")
         self.path = path
@@ -264,6 +266,18 @@ class VirtualTractor:
         self.min_time = min_time
         self.state = TractorState()
         self.position, self._tangent = path.evaluate(0.0)
+        self.yaw_takeoff = yaw_takeoff  # [rad] the foot's heading is interpolated by s between these
+        self.yaw_landing = yaw_landing
+
+    @property
+    def yaw(self) -> float:
+        """[rad] the swing foot's heading reference: linear in the path parameter s (takeoff at 0, landing at 1)."""
+        return self.yaw_takeoff + self.state.s * (self.yaw_landing - self.yaw_takeoff)
+
+    @property
+    def yaw_rate(self) -> float:
+        """[rad/s] d(yaw)/dt = s' (yaw_landing - yaw_takeoff)."""
+        return self.state.s_rate * (self.yaw_landing - self.yaw_takeoff)
 
     def start(self) -> None:
         """Activate the driving input and the traction (time t + T_L, eqs. 31-32)."""

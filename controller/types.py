@@ -6,6 +6,7 @@ each tick; the controller answers with a `Command`. World frame, SI units throug
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -13,12 +14,18 @@ import numpy as np
 from controller.support import Side, SoleShape, SupportRegion
 
 
+def wrap_angle(a: float) -> float:
+    """[rad] a wrapped to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
 @dataclass(frozen=True)
 class Footstep:
-    """A planned landing: which foot, and where its nominal point lands (world) [m]."""
+    """A planned landing: which foot, where its nominal point lands (world) [m], and its heading."""
 
     side: Side
     p_world: np.ndarray  # (3,)
+    yaw: float = 0.0  # [rad] heading about z
 
 
 @dataclass
@@ -32,6 +39,7 @@ class Estimate:
     foot_contact: dict[Side, bool]
     a_world_com: np.ndarray | None = None  # (3,) [m/s^2]; only preview control needs it
     p_world_cop: np.ndarray | None = None  # (3,) [m] measured centre of pressure (actual ZMP)
+    yaw_world_foot: dict[Side, float] = field(default_factory=lambda: {Side.LEFT: 0.0, Side.RIGHT: 0.0})  # [rad]
 
 
 @dataclass
@@ -47,6 +55,8 @@ class Command:
     swing_p_ref: np.ndarray | None = None  # (3,) [m] swing-foot reference at the end of the tick
     swing_v_ref: np.ndarray | None = None  # (3,) [m/s]
     swing_a_ref: np.ndarray | None = None  # (3,) [m/s^2]
+    swing_yaw_ref: float | None = None  # [rad] swing-foot heading at the end of the tick
+    swing_yaw_rate_ref: float = 0.0  # [rad/s]
     tractor_point: np.ndarray | None = None  # (3,) [m]
     landing_target: np.ndarray | None = None  # (3,) [m] current step's desired landing point
     remaining_time: float = 0.0  # [s] T
@@ -70,10 +80,17 @@ class Landing:
     planned: np.ndarray  # (3,) [m]
     actual: np.ndarray  # (3,) [m]
     cp: np.ndarray  # (2,) [m] capture point at the landing instant
+    planned_yaw: float = 0.0  # [rad]
+    actual_yaw: float = 0.0  # [rad]
 
     @property
     def error(self) -> float:
         return float(np.linalg.norm(self.actual[:2] - self.planned[:2]))
+
+    @property
+    def yaw_error(self) -> float:
+        """[rad] |actual - planned heading|, wrapped to [0, pi]."""
+        return abs(wrap_angle(self.actual_yaw - self.planned_yaw))
 
     @property
     def cp_error(self) -> float:

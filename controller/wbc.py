@@ -101,6 +101,11 @@ def _level(T_world_foot: np.ndarray, ground_z: float | None = None) -> np.ndarra
     return T
 
 
+def _yaw_matrix(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
 class ComReference:
     """x-y COM state of the COM-ZMP model, integrated exactly with the ZMP held over each tick; fixed z."""
 
@@ -206,13 +211,17 @@ class WholeBodyController:
         if self.params.zmp_compensation_reset:
             self.eps[:] = 0.0  # the swing leg's share of the multibody ZMP ends (or starts) here
 
-    def _swing_step(self, a_ref: np.ndarray) -> None:
-        """The swing reference state, integrated from the traction f_VT [m/s^2] over one tick."""
+    def _swing_step(self, a_ref: np.ndarray, yaw_ref: float | None = None) -> None:
+        """The swing reference state, integrated from the traction f_VT [m/s^2] over one tick; the sole level,
+        turned to the walker's heading yaw_ref [rad] (None: kept)."""
         dt = self.dt
         self._p_swing += (self._v_swing + (0.5 * dt) * a_ref) * dt
         self._v_swing += a_ref * dt
         T = self.foot_target[self.swing]
         T[:3, 3] = self._p_swing
+        if yaw_ref is not None:
+            c, s = math.cos(yaw_ref), math.sin(yaw_ref)
+            T[:3, :3] = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
         self.foot_task[self.swing].T_world_frame = T
 
     # ---- the tick ---------------------------------------------------------------------------------------
@@ -245,7 +254,8 @@ class WholeBodyController:
                 ground -= p.com_height_lead_up * max(0.0, ground - float(self._p_swing[2]))
             self.com.p[2] += self._height_alpha * (ground + self.com_height - self.com.p[2])
             if swing is not None:
-                self._swing_step(cmd.swing_a_ref)
+                self._swing_step(cmd.swing_a_ref, cmd.swing_yaw_ref)
+            self.trunk_task.R_world_frame = _yaw_matrix(self._trunk_yaw())
         self.com_task.target_world = self.com.p
 
         self.solver.solve(True)
@@ -273,6 +283,12 @@ class WholeBodyController:
             np.clip(self.eps, -p.zmp_compensation_max, p.zmp_compensation_max, out=self.eps)
         ctrl = q[self.q_index] + self.kv_over_kp * dq[self.v_index] + ff.tau * self.inv_kp
         return JointTargets(ctrl, self.kp, self.kv, q, dq, ff, self.com.p.copy(), self.eps.copy())
+
+    def _trunk_yaw(self) -> float:
+        """[rad] the trunk's heading: midway between the feet targets' headings (the short way round)."""
+        yl = math.atan2(self.foot_target[Side.LEFT][1, 0], self.foot_target[Side.LEFT][0, 0])
+        yr = math.atan2(self.foot_target[Side.RIGHT][1, 0], self.foot_target[Side.RIGHT][0, 0])
+        return yr + 0.5 * ((yl - yr + math.pi) % (2.0 * math.pi) - math.pi)
 
     def _set_gains(self) -> None:
         """Scale the gains of the ankles of the feet on the ground (stance-ankle compliance)."""

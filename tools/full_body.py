@@ -132,10 +132,10 @@ def run_full_body(sc: Scenario, planner_name: str = "foot_guided", seed: int = 0
     duration = duration if duration is not None else sc.duration
     start_feet = dict(est0.p_world_foot)
     if sc.walk.steps is not None:
-        check_footsteps(sc, robot.sole_shape, start_feet)  # reach and overlap with the model's soles
+        check_footsteps(sc, robot.sole_shape, start_feet, est0.yaw_world_foot)  # with the model's soles
         allocator, plan = None, list(sc.walk.steps)
     else:
-        allocator, plan = make_allocator(sc, robot.sole_shape, start_feet)
+        allocator, plan = make_allocator(sc, robot.sole_shape, start_feet, est0.yaw_world_foot)
     capacity = max_ticks(sc, params, duration, len(plan))
     zeta0 = float(np.sqrt(9.8 / (est0.p_world_com[2] - est0.p_world_foot[Side.LEFT][2])))
     planner = make_planner(planner_name, sc, params, zeta0, start_feet, capacity)

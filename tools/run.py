@@ -66,13 +66,13 @@ def make_planner(name: str, sc: Scenario, params: WalkParams, zeta: float, start
 
 # Reach of each robot kind for online allocation (walk.goal) [m]; the stance comes from the initial feet.
 STEP_LIMITS = {
-    "point-mass": dict(nominal_length=0.15, max_length=0.15, max_rise=0.05, edge_margin=0.005),
+    "point-mass": dict(nominal_length=0.15, max_length=0.15, max_rise=0.05, edge_margin=0.005, lateral_gap=0.005),
     "talos": dict(nominal_length=0.25, max_length=0.32, max_rise=0.16, edge_margin=0.02, riser_margin=0.045),
     "g1": dict(nominal_length=0.15, max_length=0.25, max_rise=0.08, edge_margin=0.03, riser_margin=0.035),
 }
 
 
-def make_allocator(sc: Scenario, sole, start_feet: dict):
+def make_allocator(sc: Scenario, sole, start_feet: dict, start_yaws: dict | None = None):
     """The online footstep allocator for a `walk.goal` scenario, its nominal plan checked now: an unreachable
     goal is bad input (ScenarioError naming walk.goal)."""
     from controller.footsteps import FootstepAllocator, FootstepError, StepLimits
@@ -82,7 +82,7 @@ def make_allocator(sc: Scenario, sole, start_feet: dict):
     limits = StepLimits(stance_width=stance, **STEP_LIMITS.get(sc.robot, {}))  # a new robot: the defaults
     allocator = FootstepAllocator(sc.terrain, sole, limits, sc.walk.goal)
     try:
-        plan = allocator.plan(start_feet)
+        plan = allocator.plan(start_feet, yaws=start_yaws)
     except FootstepError as e:
         raise ScenarioError(f"{sc.path}: walk.goal: {e} (got {list(sc.walk.goal)!r})") from None
     return allocator, plan
@@ -196,6 +196,8 @@ def trace_tick(trace: Trace, est, cmd, zmp_actual) -> None:
     d["com_acc_desired"][n] = cmd.com_acc
     d["left_foot"][n] = est.p_world_foot[Side.LEFT]
     d["right_foot"][n] = est.p_world_foot[Side.RIGHT]
+    yaw = d["foot_yaw"][n]
+    yaw[0], yaw[1] = est.yaw_world_foot[Side.LEFT], est.yaw_world_foot[Side.RIGHT]
     if cmd.swing_p_ref is not None:
         d["swing_ref"][n] = cmd.swing_p_ref
     if cmd.tractor_point is not None:

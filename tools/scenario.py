@@ -63,7 +63,7 @@ class Walk:
     step_duration: float  # [s]
     swing_clearance: float = 0.02  # [m]
     steps: tuple[Footstep, ...] | None = None
-    goal: tuple[float, float] | None = None  # [m]
+    goal: tuple[float, ...] | None = None  # [x, y] [m] or [x, y, yaw] [m, m, rad]
     tractor_mass: float = 1.0  # [kg]
     tractor_alpha: float = 2.0 / 3.0
 
@@ -290,17 +290,24 @@ def _walk(path: Path, table, robot: str) -> Walk:
     if r.has("steps"):
         raw = r.raw("steps")
         if not isinstance(raw, list) or not raw:
-            r.fail("steps", "must be a non-empty list of { foot = \"left\"|\"right\", at = [x, y, z] }", raw)
+            r.fail("steps", "must be a non-empty list of { foot = \"left\"|\"right\", at = [x, y, z], "
+                            "yaw = rad (optional) }", raw)
         parsed = []
         for i, item in enumerate(raw):
             s = _Reader(path, item, f"walk.steps[{i}]")
             foot = s.string("foot", ("left", "right"), required=True)
             at = s.vector("at", 3, required=True)
+            yaw = s.number("yaw", 0.0)
+            if abs(yaw) > math.pi:
+                s.fail("yaw", "must be within [-pi, pi] rad", yaw)
             s.finish()
-            parsed.append(Footstep(Side(foot), np.array(at)))
+            parsed.append(Footstep(Side(foot), np.array(at), yaw))
         steps = tuple(parsed)
     else:
-        goal = r.vector("goal", 2, required=True)
+        raw = r.table.get("goal")
+        goal = r.vector("goal", 3 if isinstance(raw, list) and len(raw) == 3 else 2, required=True)
+        if len(goal) == 3 and abs(goal[2]) > math.pi:
+            r.fail("goal", "the heading (third element) must be within [-pi, pi] rad", list(goal))
     r.finish()
     return Walk(step_duration, clearance, steps, goal, tractor_mass, alpha)
 
@@ -335,39 +342,57 @@ def _disturbances(path: Path, items, point_mass: bool) -> tuple[Disturbance, ...
     return tuple(out)
 
 
-def check_footsteps(sc: Scenario, sole: SoleShape | None, start_feet: dict | None = None) -> None:
-    """Impossible footsteps: off the ground height, across a terrain edge, beyond the robot's reach from the
-    pivot foot, or landing on the other sole. `start_feet` {Side: (3,)} defaults to the scenario's initial
-    feet; a full-body run calls this again with its model's sole and standing feet."""
+def check_footsteps(sc: Scenario, sole: SoleShape | None, start_feet: dict | None = None,
+                    start_yaws: dict | None = None) -> None:
+    """Impossible footsteps: off the ground height, across a terrain edge (the sole turned by the step's yaw),
+    beyond the robot's reach from the pivot foot, turned more than the robot's yaw limit from the pivot foot,
+    landing on the other sole, or crossing to the wrong side of it (in the pivot foot's frame, at the landing
+    or on the straight line from the takeoff). `start_feet` {Side: (3,)} and `start_yaws` {Side: rad} default
+    to the scenario's initial feet, facing +x; a full-body run calls this again with its model's sole and
+    standing feet."""
     if sc.walk.steps is None:
         return
+    from controller.footsteps import StepLimits, stance_violation
+    from controller.support import sole_x_extent
+    from tools.run import STEP_LIMITS  # here: tools.run imports this module
+
+    limits = StepLimits(**STEP_LIMITS.get(sc.robot, {}))
     feet = dict(start_feet) if start_feet is not None else {Side.LEFT: sc.initial.left_foot,
                                                             Side.RIGHT: sc.initial.right_foot}
+    yaws = dict(start_yaws) if start_yaws is not None else {Side.LEFT: 0.0, Side.RIGHT: 0.0}
     max_len = max_step_length(sc.robot)
     for i, step in enumerate(sc.walk.steps):
         key = f"walk.steps[{i}].at"
         at = step.p_world
+        got = f"(got {list(map(float, at))!r}" + (f", yaw {step.yaw!r})" if step.yaw != 0.0 else ")")
         ground = float(sc.terrain.height_at(at[0]))
         if abs(at[2] - ground) > LANDING_HEIGHT_TOLERANCE:
-            raise ScenarioError(f"{sc.path}: {key}: z must be the ground height {ground:.3f} m there "
-                                f"(got {list(map(float, at))!r})")
+            raise ScenarioError(f"{sc.path}: {key}: z must be the ground height {ground:.3f} m there {got}")
         if sole is not None:
             lo, hi = sc.terrain.tread_bounds(at[0])
-            if at[0] - sole.heel_to_point < lo or at[0] + sole.toe_from_point > hi:
+            behind, ahead = sole_x_extent(sole, step.yaw)
+            if at[0] - behind < lo or at[0] + ahead > hi:
                 raise ScenarioError(f"{sc.path}: {key}: the sole crosses a terrain edge "
-                                    f"(tread spans x {lo:.3f} .. {hi:.3f} m) (got {list(map(float, at))!r})")
+                                    f"(tread spans x {lo:.3f} .. {hi:.3f} m) {got}")
         pivot = feet[step.side.other]
         if pivot is not None:
             dist = float(np.linalg.norm(at[:2] - np.asarray(pivot)[:2]))
             if dist > max_len:
                 raise ScenarioError(f"{sc.path}: {key}: {dist:.3f} m from the pivot foot, beyond the "
-                                    f"{sc.robot} limit of {max_len} m (got {list(map(float, at))!r})")
+                                    f"{sc.robot} limit of {max_len} m {got}")
             if sole is not None:
-                other = SupportRegion.of_soles(sole, [np.asarray(pivot)])
-                mine = sole.corners_xy(at)
-                if any(other.contains(c, margin=1e-6) for c in mine) or any(
-                        SupportRegion.of_soles(sole, [at]).contains(c, margin=1e-6)
-                        for c in sole.corners_xy(np.asarray(pivot))):
-                    raise ScenarioError(f"{sc.path}: {key}: the sole would overlap the other foot's sole "
-                                        f"(got {list(map(float, at))!r})")
+                yaw_pivot = yaws[step.side.other]
+                other = SupportRegion.of_soles(sole, [np.asarray(pivot)], [yaw_pivot])
+                mine = SupportRegion.of_soles(sole, [at], [step.yaw])
+                if any(other.contains(c, margin=1e-6) for c in sole.corners_xy(at, step.yaw)) or any(
+                        mine.contains(c, margin=1e-6) for c in sole.corners_xy(np.asarray(pivot), yaw_pivot)):
+                    raise ScenarioError(f"{sc.path}: {key}: the sole would overlap the other foot's sole {got}")
+                mine_from = feet[step.side]
+                why = stance_violation(sole, step.side, np.asarray(pivot), yaw_pivot,
+                                       np.asarray(mine_from if mine_from is not None else at), yaws[step.side],
+                                       at, step.yaw, limits.max_yaw, limits.lateral_gap)
+                if why is not None:
+                    key_why = f"walk.steps[{i}].yaw" if why.startswith("turns") else key
+                    raise ScenarioError(f"{sc.path}: {key_why}: {why} {got}")
         feet[step.side] = tuple(at)
+        yaws[step.side] = step.yaw

@@ -12,7 +12,7 @@ PHASES = ("double_support", "single_support", "settle")
 SIGNALS = {
     "com": 3, "com_vel": 3, "cp": 2, "zmp_desired": 3, "zmp_actual": 3, "com_acc_desired": 3,
     "left_foot": 3, "right_foot": 3, "swing_ref": 3, "tractor": 3, "zeta": 1, "remaining_time": 1,
-    "zmp_outside": 1, "phase": 1, "swing": 1,
+    "zmp_outside": 1, "phase": 1, "swing": 1, "foot_yaw": 2,  # [rad] left, right
 }
 
 

@@ -18,6 +18,7 @@ are counted as "edge contacts" (episodes), not falls.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import mujoco
@@ -113,9 +114,11 @@ class MujocoPlant:
     def estimate(self) -> Estimate:
         """The measured state (after `sense`): COM of the base subtree, foot points, contacts, last COP."""
         d = self.data
-        feet, vel, contact = {}, {}, {}
+        feet, vel, contact, yaw = {}, {}, {}, {}
         for s in Side:
             p = d.site_xpos[self.site_id[s]].copy()
+            R = d.site_xmat[self.site_id[s]]  # row-major 3x3: heading of the sole's x axis
+            yaw[s] = math.atan2(R[3], R[0])
             mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_SITE, self.site_id[s], self._v6, 0)
             down = self.foot_load[s] > self.contact_threshold
             latched = self._latched[s]
@@ -128,7 +131,7 @@ class MujocoPlant:
                 self._latched[s] = None
             feet[s], vel[s], contact[s] = p, self._v6[3:].copy(), down
         return Estimate(d.subtree_com[self.base_id].copy(), d.subtree_linvel[self.base_id].copy(), feet, vel,
-                        contact, p_world_cop=self.zmp_actual.copy())
+                        contact, p_world_cop=self.zmp_actual.copy(), yaw_world_foot=yaw)
 
     # ---- actuation and physics ----------------------------------------------------------------------------
     def actuate(self, k: int, ctrl: np.ndarray) -> None:

@@ -34,6 +34,7 @@ class PointMassPlant:
         self.a_com = np.zeros(3)
         self.p_foot = {Side.LEFT: np.array(p_left, dtype=float), Side.RIGHT: np.array(p_right, dtype=float)}
         self.v_foot = {Side.LEFT: np.zeros(3), Side.RIGHT: np.zeros(3)}
+        self.yaw_foot = {Side.LEFT: 0.0, Side.RIGHT: 0.0}  # [rad] the swing foot follows the tractor's heading
         self.contact = {Side.LEFT: True, Side.RIGHT: True}
         self.com_height = self.p_com[2] - max(p_left[2], p_right[2])  # [m] over the support ground
         self.disturbances = tuple(disturbances)
@@ -47,11 +48,12 @@ class PointMassPlant:
         return Estimate(self.p_com.copy(), self.v_com.copy(),
                         {s: p.copy() for s, p in self.p_foot.items()},
                         {s: v.copy() for s, v in self.v_foot.items()},
-                        dict(self.contact), a_world_com=self.a_com.copy(), p_world_cop=self.zmp_actual.copy())
+                        dict(self.contact), a_world_com=self.a_com.copy(), p_world_cop=self.zmp_actual.copy(),
+                        yaw_world_foot=dict(self.yaw_foot))
 
     def support(self) -> SupportRegion:
-        down = [p for s, p in self.p_foot.items() if self.contact[s]]
-        return SupportRegion.of_soles(self.sole, down)
+        down = [s for s in self.p_foot if self.contact[s]]
+        return SupportRegion.of_soles(self.sole, [self.p_foot[s] for s in down], [self.yaw_foot[s] for s in down])
 
     def _zmp_disturbance(self, t: float) -> np.ndarray:
         delta = np.zeros(2)
@@ -104,6 +106,8 @@ class PointMassPlant:
                 self.contact[side] = False
                 self.p_foot[side] = np.array(command.swing_p_ref, dtype=float)
                 self.v_foot[side] = np.array(command.swing_v_ref, dtype=float)
+                if command.swing_yaw_ref is not None:
+                    self.yaw_foot[side] = float(command.swing_yaw_ref)
             elif not self.contact[side]:  # put down where it is
                 p = self.p_foot[side]
                 p[2] = float(self.terrain.height_at(p[0]))
