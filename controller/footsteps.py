@@ -27,6 +27,7 @@ from controller.support import Side, SoleShape, rotation_2d, sole_x_extent
 from controller.types import Footstep, wrap_angle
 
 
+TURN_START_TOLERANCE = 0.01  # [m] a foot this close to its spot at the end of the walk may start the last turn
 BACKWARD_TOLERANCE = 0.005  # [m] a landing may fall this far behind the feet (their measured points drift)
 
 
@@ -51,7 +52,7 @@ class StepLimits:
     # turn inward up to max_yaw
     lateral_gap: float = 0.01  # [m] in the pivot foot's frame the swing sole keeps this far outside its side
     heading_tolerance: float = 0.05  # [rad] a goal within this bearing of the heading is walked without turning
-    yaw_tolerance: float = 1e-6  # [rad] a foot this close to its heading needs no turn
+    yaw_tolerance: float = 0.01  # [rad] a foot this close to its heading needs no turn (measured feet: ~1e-4)
 
 
 class FootstepAllocator:
@@ -220,9 +221,15 @@ class FootstepAllocator:
         foot on the turning side (or already at its spot too): no step is wasted on a foot that cannot turn."""
         r = self._route
         turn = r.final - r.travel
-        if abs(turn) <= self.limits.yaw_tolerance or not self._at_goal(side.other, feet[side.other]):
+        if abs(turn) <= self.limits.yaw_tolerance or not self._near_goal(side.other, feet[side.other]):
             return False
-        return (turn > 0.0) == (side is Side.LEFT) or self._at_goal(side, feet[side])
+        return (turn > 0.0) == (side is Side.LEFT) or self._near_goal(side, feet[side])
+
+    def _near_goal(self, side: Side, p_foot) -> bool:
+        """At its goal spot of the walk (sent there, or standing within TURN_START_TOLERANCE of it)."""
+        spot = np.array([self._goal_t[0], self._lateral(side)])
+        return self._at_goal(side, p_foot) or \
+            float(np.abs(self._to_track(p_foot)[:2] - spot).max()) <= TURN_START_TOLERANCE
 
     def _at_final(self, side: Side, p_foot, yaw: float) -> bool:
         spot = self._spot(side, self.goal, self._route.final)
@@ -231,7 +238,7 @@ class FootstepAllocator:
                 abs(wrap_angle(last.yaw - self._route.final)) <= 1e-9:
             return True
         return float(np.abs(np.asarray(p_foot)[:2] - spot).max()) <= self.limits.goal_tolerance and \
-            abs(wrap_angle(yaw - self._route.final)) <= self.limits.yaw_tolerance
+            abs(wrap_angle(yaw - self._route.final)) <= 1e-9
 
     def _turn_step(self, side: Side, feet, yaws, center: np.ndarray, target_yaw: float) -> Footstep:
         """A step of a turn in place about `center` toward target_yaw [rad]: the heading first (opening or
@@ -239,9 +246,11 @@ class FootstepAllocator:
         lim = self.limits
         yaw_pivot = float(yaws[side.other])
         rel = wrap_angle(target_yaw - yaw_pivot) * side.lateral_sign  # > 0: the foot turns outward
-        rel = min(max(rel, -lim.max_yaw_in), lim.max_yaw)
+        if rel > lim.max_yaw:  # the turn left, in equal opening steps within the limit
+            rel = rel / math.ceil(rel / lim.max_yaw - 1e-9)
+        rel = max(rel, -lim.max_yaw_in)
         yaw = yaw_pivot + rel * side.lateral_sign
-        if abs(wrap_angle(target_yaw - yaw)) <= lim.yaw_tolerance:
+        if abs(wrap_angle(target_yaw - yaw)) <= 1e-9:
             yaw = target_yaw
         p = self._spot(side, np.asarray(center, dtype=float), yaw)
         step = Footstep(side, np.array([p[0], p[1], float(self.terrain.height_at(p[0]))]), float(yaw))

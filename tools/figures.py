@@ -9,7 +9,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.patches import Polygon, Rectangle  # noqa: E402
+from matplotlib.patches import Polygon  # noqa: E402
 import numpy as np  # noqa: E402
 
 from controller.support import Side, SupportRegion  # noqa: E402
@@ -21,8 +21,9 @@ STYLE = {"com": dict(color="tab:red", lw=1.6, label="COM"),
          "cp": dict(color="tab:orange", lw=0.8, ls="--", label="capture point")}
 
 
-def _sole_patch(sole, p, **kw) -> Rectangle:
-    return Rectangle((p[0] - sole.heel_to_point, p[1] - 0.5 * sole.width), sole.length, sole.width, **kw)
+def _sole_patch(sole, p, yaw: float = 0.0, **kw) -> Polygon:
+    """The sole at foot point p, turned by yaw [rad] about z."""
+    return Polygon(sole.corners_xy(np.asarray(p), float(yaw)), closed=True, **kw)
 
 
 def draw_loci_xy(ax, result: RunResult, title: str | None = None, show_cp: bool = False) -> None:
@@ -30,16 +31,20 @@ def draw_loci_xy(ax, result: RunResult, title: str | None = None, show_cp: bool 
     sole = w.params.sole
     # Soles: start places (grey) and landing places (coloured), the support regions of each step (faint).
     starts = {Side.LEFT: tr["left_foot"][0], Side.RIGHT: tr["right_foot"][0]} if tr.n else {}
+    yaw0 = tr["foot_yaw"][0] if tr.n and "foot_yaw" in tr.data else np.zeros(2)
+    yaws = {Side.LEFT: float(np.nan_to_num(yaw0[0])), Side.RIGHT: float(np.nan_to_num(yaw0[1]))}
     for side, p in starts.items():
-        ax.add_patch(_sole_patch(sole, p, fill=False, ec="0.5", lw=0.8))
+        ax.add_patch(_sole_patch(sole, p, yaws[side], fill=False, ec="0.5", lw=0.8))
     feet = dict(starts)
     for landing in w.landings:
-        region = SupportRegion.of_soles(sole, [feet[landing.foot.other]])
+        other = landing.foot.other
+        region = SupportRegion.of_soles(sole, [feet[other]], [yaws[other]])
         ax.add_patch(Polygon(region.vertices, closed=True, fc="tab:purple", alpha=0.06, ec="none"))
         color = "tab:purple" if landing.foot is Side.LEFT else "tab:cyan"
-        ax.add_patch(_sole_patch(sole, landing.actual, fill=False, ec=color, lw=1.0))
+        ax.add_patch(_sole_patch(sole, landing.actual, landing.actual_yaw, fill=False, ec=color, lw=1.0))
         ax.plot(*landing.planned[:2], marker="+", color="k", ms=7, mew=1.0)
         feet[landing.foot] = landing.actual
+        yaws[landing.foot] = landing.actual_yaw
     if tr.n:
         ax.plot(tr["zmp_actual"][:, 0], tr["zmp_actual"][:, 1], **STYLE["zmp_actual"])
         ax.plot(tr["zmp_desired"][:, 0], tr["zmp_desired"][:, 1], **STYLE["zmp_desired"])

@@ -94,8 +94,8 @@ def _write(result: RunResult, sole, extra_logger) -> None:
                              ("left_foot", tr["left_foot"], "left"), ("right_foot", tr["right_foot"], "right")):
         rr.log(f"world/loci/{name}", rr.LineStrips3D([xyz], colors=[COLORS[color]], radii=[0.002]), static=True)
     if sole is not None:
-        for side in Side:
-            _soles(f"world/feet/{side.value}", t, tr.foot(side), sole, COLORS[side.value])
+        for i, side in enumerate(Side):
+            _soles(f"world/feet/{side.value}", t, tr.foot(side), _foot_yaw(tr, i), sole, COLORS[side.value])
     for axis, i in (("x", 0), ("y", 1)):
         _scalars(f"plots/{axis}/com", t, tr["com"][:, i], f"COM {axis}", COLORS["com"])
         _scalars(f"plots/{axis}/capture_point", t, tr["cp"][:, i], f"CP {axis}", COLORS["capture_point"])
@@ -124,13 +124,24 @@ def _terrain(terrain) -> None:
                                            fill_mode="solid"), static=True)
 
 
-def _soles(path: str, t: np.ndarray, foot: np.ndarray, sole, color) -> None:
+def _foot_yaw(tr, i: int) -> np.ndarray:
+    """(n,) [rad] heading of foot i (0 left, 1 right); 0 where the trace has none."""
+    if "foot_yaw" not in tr.data:
+        return np.zeros(tr.n)
+    return np.nan_to_num(tr["foot_yaw"][:, i])
+
+
+def _soles(path: str, t: np.ndarray, foot: np.ndarray, yaw: np.ndarray, sole, color) -> None:
+    """The sole boxes, turned about z by the foot's heading yaw (n,) [rad]."""
     center = foot.copy()
-    center[:, 0] += 0.5 * (sole.toe_from_point - sole.heel_to_point)
+    offset = 0.5 * (sole.toe_from_point - sole.heel_to_point)  # box centre ahead of the foot point, foot frame
+    center[:, 0] += offset * np.cos(yaw)
+    center[:, 1] += offset * np.sin(yaw)
     center[:, 2] += 0.002
+    quat_xyzw = np.column_stack([np.zeros_like(yaw), np.zeros_like(yaw), np.sin(0.5 * yaw), np.cos(0.5 * yaw)])
     rr.log(path, rr.Boxes3D.from_fields(half_sizes=[[0.5 * sole.length, 0.5 * sole.width, 0.002]],
                                         colors=[color]), static=True)
-    rr.send_columns(path, indexes=_index(t), columns=rr.Boxes3D.columns(centers=center))
+    rr.send_columns(path, indexes=_index(t), columns=rr.Boxes3D.columns(centers=center, quaternions=quat_xyzw))
 
 
 def _support_changes(result: RunResult) -> None:
@@ -142,9 +153,11 @@ def _support_changes(result: RunResult) -> None:
     sole = w.params.sole
     for k in changes:
         feet = {Side.LEFT: tr["left_foot"][k], Side.RIGHT: tr["right_foot"][k]}
+        yaw = {Side.LEFT: _foot_yaw(tr, 0)[k], Side.RIGHT: _foot_yaw(tr, 1)[k]}
         swing = int(tr["swing"][k, 0])
-        down = [feet[s] for i, s in enumerate((Side.LEFT, Side.RIGHT)) if not (phase[k] == 1 and swing == i)]
-        region = SupportRegion.of_soles(sole, down)
+        down = [s for i, s in enumerate((Side.LEFT, Side.RIGHT)) if not (phase[k] == 1 and swing == i)]
+        region = SupportRegion.of_soles(sole, [feet[s] for s in down], [yaw[s] for s in down])
+        down = [feet[s] for s in down]
         z = float(np.mean([p[2] for p in down]))
         rr.set_time(TIMELINE, duration=k * tr.dt)
         rr.log("world/support", rr.LineStrips3D([_polygon(region.vertices, z)], colors=[COLORS["support"]],
