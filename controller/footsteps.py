@@ -27,6 +27,7 @@ from controller.support import Side, SoleShape, rotation_2d, sole_x_extent
 from controller.types import Footstep, wrap_angle
 
 
+YAW_TRUST = 0.05  # [rad] a measured heading this close to the decided one is planned from the decided one
 TURN_START_TOLERANCE = 0.01  # [m] a foot this close to its spot at the end of the walk may start the last turn
 BACKWARD_TOLERANCE = 0.005  # [m] a landing may fall this far behind the feet (their measured points drift)
 
@@ -183,7 +184,7 @@ class FootstepAllocator:
                   yaws: dict[Side, float] | None = None) -> Footstep | None:
         """The next landing given the current feet points (world), their headings [rad] (None: all 0) and which
         foot stepped last; None when the feet stand together at the goal."""
-        yaws = {Side.LEFT: 0.0, Side.RIGHT: 0.0} if yaws is None else yaws
+        yaws = {Side.LEFT: 0.0, Side.RIGHT: 0.0} if yaws is None else self._planning_yaws(yaws)
         if self._route is None:
             self._route = self._plan_route(feet, yaws)
             self._leg = TURN_IN if self._route.turn_in else TRAVEL
@@ -215,6 +216,17 @@ class FootstepAllocator:
                                 f"beyond {lim.max_rise:.3f} m)")
         self.decided.append(step)
         return step
+
+    def _planning_yaws(self, yaws: dict[Side, float]) -> dict[Side, float]:
+        """The headings to plan from: a foot's last decided heading while the measured one is within
+        YAW_TRUST of it (a landing misses its heading by ~0.01 rad on the full body: planning from the measured
+        heading would chase that error with extra steps), else the measured heading."""
+        out = {}
+        for side in Side:
+            yaw = float(yaws[side])
+            last = next((st for st in reversed(self.decided) if st.side is side), None)
+            out[side] = last.yaw if last is not None and abs(wrap_angle(yaw - last.yaw)) <= YAW_TRUST else yaw
+        return out
 
     def _turn_out_due(self, side: Side, feet) -> bool:
         """The last leg starts once the pivot foot stands at its spot at the end of the walk, with the stepping
@@ -248,7 +260,7 @@ class FootstepAllocator:
         rel = wrap_angle(target_yaw - yaw_pivot) * side.lateral_sign  # > 0: the foot turns outward
         if rel > lim.max_yaw:  # the turn left, in equal opening steps within the limit
             rel = rel / math.ceil(rel / lim.max_yaw - 1e-9)
-        rel = max(rel, -lim.max_yaw_in)
+        rel = max(rel, -_toe_in(rel, lim))
         yaw = yaw_pivot + rel * side.lateral_sign
         if abs(wrap_angle(target_yaw - yaw)) <= 1e-9:
             yaw = target_yaw
@@ -282,7 +294,7 @@ class FootstepAllocator:
         d_yaw = wrap_angle(step.yaw - yaw_pivot)
         x = min(max(rel[0], -lim.max_backward), lim.max_length)
         wide = min(max(s * rel[1], lim.stance_width - lim.max_lateral), lim.stance_width + lim.max_lateral)
-        turn = min(max(s * d_yaw, -max(lim.max_yaw_in, 0.0)), lim.max_yaw)
+        turn = min(max(s * d_yaw, -_toe_in(s * d_yaw, lim)), lim.max_yaw)
         wide = max(wide, _min_width(self.sole, s * turn, lim.lateral_gap))
         if x == rel[0] and wide == s * rel[1] and turn == s * d_yaw:
             return step
@@ -353,6 +365,12 @@ class _Route:
     opening: Side  # the first foot to step when none is imposed
 
 
+def _toe_in(turn_out: float, lim: StepLimits) -> float:
+    """[rad] the inward turn allowed for a landing asked to turn outward by turn_out [rad]: max_yaw_in, or the
+    yaw tolerance for a heading that close to the pivot's (measured headings carry ~0.01 rad)."""
+    return max(lim.max_yaw_in, lim.yaw_tolerance) if turn_out >= -lim.yaw_tolerance else lim.max_yaw_in
+
+
 def _min_width(sole: SoleShape, turn_out: float, gap: float) -> float:
     """[m] the smallest lateral distance from the pivot's foot point to the swing's that keeps every swing sole
     corner `gap` outside the pivot sole's side, the swing turned outward by turn_out [rad] (pivot frame)."""
@@ -378,12 +396,13 @@ def stance_violation(sole: SoleShape, side: Side, p_pivot, yaw_pivot: float, p_f
     sign = side.lateral_sign
     limit = 0.5 * sole.width + gap
     d_yaw = wrap_angle(yaw_to - yaw_from)
+    worst, where = math.inf, ""
     for f in np.linspace(0.0, 1.0, samples)[1:]:
         corners = sole.corners_xy(p_from + f * (p_to - p_from), yaw_from + f * d_yaw)
         inner = float((sign * ((corners - p_pivot) @ rot_t.T)[:, 1]).min())
-        if inner < limit - 1e-9:
-            where = "at the landing" if f == 1.0 else "on the way"
-            return (f"the sole comes within {inner - 0.5 * sole.width:.3f} m of the other foot's side {where} "
-                    f"(it must stay {gap:.3f} m outside it, on its own side: the legs would cross or the soles "
-                    f"overlap)")
+        if inner < worst:
+            worst, where = inner, "at the landing" if f == 1.0 else "on the way"
+    if worst < limit - 1e-9:
+        return (f"the sole comes within {worst - 0.5 * sole.width:.3f} m of the other foot's side {where} "
+                f"(it must stay {gap:.3f} m outside it, on its own side: the legs would cross or the soles overlap)")
     return None

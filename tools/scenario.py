@@ -354,6 +354,7 @@ def check_footsteps(sc: Scenario, sole: SoleShape | None, start_feet: dict | Non
         return
     from controller.footsteps import StepLimits, stance_violation
     from controller.support import sole_x_extent
+    from controller.types import wrap_angle
     from tools.run import STEP_LIMITS  # here: tools.run imports this module
 
     limits = StepLimits(**STEP_LIMITS.get(sc.robot, {}))
@@ -380,8 +381,12 @@ def check_footsteps(sc: Scenario, sole: SoleShape | None, start_feet: dict | Non
             if dist > max_len:
                 raise ScenarioError(f"{sc.path}: {key}: {dist:.3f} m from the pivot foot, beyond the "
                                     f"{sc.robot} limit of {max_len} m {got}")
+            yaw_pivot = yaws[step.side.other]
+            turn = wrap_angle(step.yaw - yaw_pivot)
+            if abs(turn) > limits.max_yaw + 1e-9:
+                raise ScenarioError(f"{sc.path}: walk.steps[{i}].yaw: turns {turn:.3f} rad from the pivot foot, "
+                                    f"beyond the {sc.robot} limit of {limits.max_yaw:.3f} rad {got}")
             if sole is not None:
-                yaw_pivot = yaws[step.side.other]
                 other = SupportRegion.of_soles(sole, [np.asarray(pivot)], [yaw_pivot])
                 mine = SupportRegion.of_soles(sole, [at], [step.yaw])
                 if any(other.contains(c, margin=1e-6) for c in sole.corners_xy(at, step.yaw)) or any(
@@ -392,7 +397,6 @@ def check_footsteps(sc: Scenario, sole: SoleShape | None, start_feet: dict | Non
                                        np.asarray(mine_from if mine_from is not None else at), yaws[step.side],
                                        at, step.yaw, limits.max_yaw, limits.lateral_gap)
                 if why is not None:
-                    key_why = f"walk.steps[{i}].yaw" if why.startswith("turns") else key
-                    raise ScenarioError(f"{sc.path}: {key_why}: {why} {got}")
+                    raise ScenarioError(f"{sc.path}: {key}: {why} {got}")
         feet[step.side] = tuple(at)
         yaws[step.side] = step.yaw
