@@ -28,6 +28,7 @@ from controller.types import Footstep, wrap_angle
 
 
 YAW_TRUST = 0.05  # [rad] a measured heading this close to the decided one is planned from the decided one
+KEEP_CLEAR_STEP = 0.005  # [m] lateral increment that widens a step whose swing would sweep the other sole
 TURN_START_TOLERANCE = 0.01  # [m] a foot this close to its spot at the end of the walk may start the last turn
 BACKWARD_TOLERANCE = 0.005  # [m] a landing may fall this far behind the feet (their measured points drift)
 
@@ -207,6 +208,7 @@ class FootstepAllocator:
                 return None
             step = self._travel_step(side, feet)
             step = self._clamped(step, feet[pivot_side], float(yaws[pivot_side]))
+        step = self._keep_clear(step, feet[side], float(yaws[side]), feet[pivot_side], float(yaws[pivot_side]))
         mine = np.asarray(feet[side], dtype=float)
         moved = float(np.linalg.norm(step.p_world[:2] - mine[:2])) + abs(wrap_angle(step.yaw - float(yaws[side])))
         self._in_place = self._in_place + 1 if moved < 1e-6 else 0
@@ -282,6 +284,29 @@ class FootstepAllocator:
             x_join = float(self._to_track(sent.p_world)[0]) if sent is not None else float(pivot[0])
             return self._landing(side, float(np.clip(x_join, lo, hi)))
         return self._landing(side, self._reach(pivot, mine, goal_x))
+
+    def _keep_clear(self, step: Footstep, p_from, yaw_from: float, p_pivot, yaw_pivot: float) -> Footstep:
+        """The step widened (in the pivot's frame, 5 mm at a time, up to `max_lateral`) until its sole keeps
+        `lateral_gap` outside the pivot sole's side on the straight line from the takeoff too (a large turn
+        sweeps the heel inward on the way). Unchanged when already clear."""
+        lim = self.limits
+
+        def violation(st: Footstep):
+            return stance_violation(self.sole, st.side, p_pivot, yaw_pivot, p_from, yaw_from, st.p_world, st.yaw,
+                                    math.inf, lim.lateral_gap)
+
+        if violation(step) is None:
+            return step
+        p_pivot = np.asarray(p_pivot, dtype=float)
+        rot = rotation_2d(yaw_pivot)
+        rel = rot.T @ (step.p_world[:2] - p_pivot[:2])
+        sign = step.side.lateral_sign
+        for k in range(1, int(lim.max_lateral / KEEP_CLEAR_STEP) + 1):
+            p = p_pivot[:2] + rot @ np.array([rel[0], rel[1] + sign * KEEP_CLEAR_STEP * k])
+            wider = Footstep(step.side, np.array([p[0], p[1], float(self.terrain.height_at(p[0]))]), step.yaw)
+            if violation(wider) is None:
+                return wider
+        return step
 
     def _clamped(self, step: Footstep, p_pivot, yaw_pivot: float) -> Footstep:
         """The step moved into the pivot foot's reach: forward, backward, lateral and yaw limits in the pivot's
