@@ -410,9 +410,12 @@ def _min_width(sole: SoleShape, turn_out: float, gap: float) -> float:
 def stance_violation(sole: SoleShape, side: Side, p_pivot, yaw_pivot: float, p_from, yaw_from: float, p_to,
                      yaw_to: float, max_yaw: float, gap: float, samples: int = 9) -> str | None:
     """Why a step of `side` from (p_from, yaw_from) to (p_to, yaw_to) beside the pivot foot at (p_pivot,
-    yaw_pivot) is not allowed [m, rad], or None: the landing turned more than max_yaw from the pivot's heading,
-    or its sole, at the landing or anywhere on the straight line from the takeoff (headings interpolated),
-    not `gap` outside the pivot sole's side in the pivot's frame (overlapping it or crossing the legs)."""
+    yaw_pivot) is not allowed [m, rad], or None. In the pivot foot's frame:
+    - the landing turned more than max_yaw from the pivot's heading;
+    - the landed sole not `gap` outside the pivot sole's side, every corner on its own side (overlapping soles,
+      crossed legs, a turned heel or toe sweeping in);
+    - on the straight line from the takeoff, the foot point passing alongside the pivot sole (within a sole
+      length of it lengthwise) nearer than a sole width plus `gap`: the swing would cross the stance leg."""
     turn = wrap_angle(yaw_to - yaw_pivot)
     if abs(turn) > max_yaw + 1e-9:
         return f"turns {turn:.3f} rad from the pivot foot, beyond the limit of {max_yaw:.3f} rad"
@@ -420,14 +423,17 @@ def stance_violation(sole: SoleShape, side: Side, p_pivot, yaw_pivot: float, p_f
     p_pivot, p_from, p_to = (np.asarray(p, dtype=float)[:2] for p in (p_pivot, p_from, p_to))
     sign = side.lateral_sign
     limit = 0.5 * sole.width + gap
-    d_yaw = wrap_angle(yaw_to - yaw_from)
-    worst, where = math.inf, ""
-    for f in np.linspace(0.0, 1.0, samples)[1:]:
-        corners = sole.corners_xy(p_from + f * (p_to - p_from), yaw_from + f * d_yaw)
-        inner = float((sign * ((corners - p_pivot) @ rot_t.T)[:, 1]).min())
-        if inner < worst:
-            worst, where = inner, "at the landing" if f == 1.0 else "on the way"
-    if worst < limit - 1e-9:
-        return (f"the sole comes within {worst - 0.5 * sole.width:.3f} m of the other foot's side {where} "
+    corners = (sole.corners_xy(p_to, yaw_to) - p_pivot) @ rot_t.T
+    inner = float((sign * corners[:, 1]).min())
+    if inner < limit - 1e-9:
+        return (f"the sole comes within {inner - 0.5 * sole.width:.3f} m of the other foot's side at the landing "
                 f"(it must stay {gap:.3f} m outside it, on its own side: the legs would cross or the soles overlap)")
+    f = np.linspace(0.0, 1.0, samples)[1:-1, None]
+    points = (p_from + f * (p_to - p_from) - p_pivot) @ rot_t.T
+    alongside = np.abs(points[:, 0]) <= sole.length
+    if alongside.any():
+        lateral = float((sign * points[alongside, 1]).min())
+        if lateral < sole.width + gap - 1e-9:
+            return (f"the swing passes {lateral:.3f} m beside the other foot on the way (at least a sole width "
+                    f"plus {gap:.3f} m: the legs would cross)")
     return None

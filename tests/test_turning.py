@@ -265,3 +265,18 @@ def test_talos_turns_in_place(talos_turn):
     assert max(l.cp_error for l in landings) < 0.04
     assert r.extra["zmp_tracking"]["single_support"]["mean"] < 0.015
     assert r.extra["edge_contacts"] == 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,n_steps", [("turn_in_place", 12), ("g1_corner", 10)])
+def test_full_body_turning_scenes(scenarios_dir, tmp_path, name, n_steps):
+    """TALOS turns 90 degrees in place; the G1 turns toward a goal to its left, walks there, turns to its heading."""
+    code = main(["run", str(scenarios_dir / f"{name}.toml"), "--out", str(tmp_path), "--quiet"])
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert code == 0 and summary["completed"], summary["fall_reason"]
+    assert summary["steps_landed"] == summary["steps_planned"] == n_steps
+    assert max(l["error"] for l in summary["landings"]) < 0.005
+    assert max(l["cp_error"] for l in summary["landings"]) < 0.04
+    assert summary["zmp_tracking"]["single_support"]["mean"] < 0.015
+    assert summary["edge_contacts"] == 0
+    assert (tmp_path / "loci.png").exists() and (tmp_path / "recording.rrd").exists()
