@@ -12,6 +12,11 @@ tractor; the traction f_VT [m/s^2] is an acceleration of the foot and its reacti
 m_foot f_VT projected on the unit tangent, so that eq. 29 reads, dimensionally consistent,
 
     s'' = uA - (m_foot / m_VT) f_VT . t / L,   t = dp_r/ds / L.
+
+A foot that turns (a footstep with a yaw) is turned along the way by the tractor's own progress: its heading
+reference is linear in s from the takeoff heading to the landing heading. The path stays in the vertical plane
+through takeoff and landing; the ground under the sole is taken over the sole's world-x extent at every heading
+it passes through (the terrain varies with x only).
 """
 
 from __future__ import annotations

@@ -127,17 +127,22 @@ def test_route_turns_walks_turns_and_never_crosses_the_legs(robot, goal):
 
 def test_the_issue_goals_no_longer_send_a_foot_across():
     """TALOS to (1.2, -0.4): the left foot was sent to y = -0.315 m at the first step, right of the right foot."""
-    steps, _, _ = _walk_plan("talos", (1.2, -0.4))
-    assert steps[0].side is Side.RIGHT  # it opens the turn to the right
-    assert abs(steps[0].p_world[1] - -0.085) < 0.01 and abs(steps[1].p_world[1] - 0.085) < 0.01
+    steps, _, _ = _walk_plan("talos", (1.2, -0.4))  # and every step on its own side (_walk_plan)
+    assert steps[0].side is Side.RIGHT  # it opens the turn to the right, in place
+    assert abs(steps[0].p_world[1] - -0.085) < 0.01 and steps[0].yaw == pytest.approx(math.atan2(-0.4, 1.2))
+    first_left = next(s for s in steps if s.side is Side.LEFT)
+    d = first_left.p_world[:2] - steps[0].p_world[:2]
+    lateral = -math.sin(steps[0].yaw) * d[0] + math.cos(steps[0].yaw) * d[1]  # in the right foot's frame
+    assert lateral == pytest.approx(0.17, abs=1e-6)
 
 
 def test_turn_in_place_alternates_opening_and_closing():
     steps, _, yaws = _walk_plan("talos", (0.0, 0.0, math.pi / 2))
     lim = _limits("talos")
     n_open = math.ceil(math.pi / 2 / lim.max_yaw)
-    assert len(steps) == 2 * n_open
-    for k, step in enumerate(steps):
+    # The last opening step may land a little wide (its turned heel keeps the gap): one more step closes it.
+    assert 2 * n_open <= len(steps) <= 2 * n_open + 1
+    for k, step in enumerate(steps[:2 * n_open]):
         assert step.side is (Side.LEFT if k % 2 == 0 else Side.RIGHT)
         assert step.yaw == pytest.approx((k // 2 + 1) * math.pi / 2 / n_open)
         centre = step.p_world[:2] - step.side.lateral_sign * 0.085 * np.array([-math.sin(step.yaw), math.cos(step.yaw)])
@@ -268,7 +273,7 @@ def test_talos_turns_in_place(talos_turn):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name,n_steps", [("turn_in_place", 12), ("g1_corner", 10)])
+@pytest.mark.parametrize("name,n_steps", [("turn_in_place", 9), ("g1_corner", 12)])
 def test_full_body_turning_scenes(scenarios_dir, tmp_path, name, n_steps):
     """TALOS turns 90 degrees in place; the G1 turns toward a goal to its left, walks there, turns to its heading."""
     code = main(["run", str(scenarios_dir / f"{name}.toml"), "--out", str(tmp_path), "--quiet"])

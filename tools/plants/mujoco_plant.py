@@ -32,6 +32,7 @@ from models.robots import FOOT_FRAMES, SOLE_GEOMS, RobotModel, load_robot
 CONTACT_FRACTION = 0.08  # [-] of the robot weight: a foot carrying more is in contact
 FALL_HEIGHT_FRACTION = 0.6  # [-] of the standing base height
 FOOT_LATCH_TOLERANCE = 2e-3  # [m] a foot in contact moving less than this reports its touchdown point
+FOOT_LATCH_YAW_TOLERANCE = 5e-3  # [rad] and turning less than this, its touchdown heading (support hulls stay cached)
 FALL_CHECK_TICKS = 10  # the base height is checked every this many ticks (non-finite state: every tick)
 _NAN3 = np.full(3, np.nan)
 
@@ -121,12 +122,14 @@ class MujocoPlant:
             yaw[s] = math.atan2(R[3], R[0])
             mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_SITE, self.site_id[s], self._v6, 0)
             down = self.foot_load[s] > self.contact_threshold
-            latched = self._latched[s]
+            latched = self._latched[s]  # (x, y, z [m], yaw [rad])
             if down and latched is not None and abs(p[0] - latched[0]) < FOOT_LATCH_TOLERANCE \
-                    and abs(p[1] - latched[1]) < FOOT_LATCH_TOLERANCE and abs(p[2] - latched[2]) < FOOT_LATCH_TOLERANCE:
-                p = latched.copy()  # a foot on the ground reports where it came to rest
+                    and abs(p[1] - latched[1]) < FOOT_LATCH_TOLERANCE and abs(p[2] - latched[2]) < FOOT_LATCH_TOLERANCE \
+                    and abs(yaw[s] - latched[3]) < FOOT_LATCH_YAW_TOLERANCE:
+                p = latched[:3].copy()  # a foot on the ground reports where it came to rest
+                yaw[s] = float(latched[3])
             elif down:
-                self._latched[s] = p.copy()
+                self._latched[s] = np.append(p, yaw[s])
             else:
                 self._latched[s] = None
             feet[s], vel[s], contact[s] = p, self._v6[3:].copy(), down
