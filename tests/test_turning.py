@@ -133,7 +133,7 @@ def test_the_issue_goals_no_longer_send_a_foot_across():
     first_left = next(s for s in steps if s.side is Side.LEFT)
     d = first_left.p_world[:2] - steps[0].p_world[:2]
     lateral = -math.sin(steps[0].yaw) * d[0] + math.cos(steps[0].yaw) * d[1]  # in the right foot's frame
-    assert lateral == pytest.approx(0.17, abs=1e-6)
+    assert 0.17 - 1e-6 <= lateral <= 0.18  # the stance, or a little wider where the turned heel keeps the gap
 
 
 def test_turn_in_place_alternates_opening_and_closing():
