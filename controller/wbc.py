@@ -220,8 +220,7 @@ class WholeBodyController:
         T = self.foot_target[self.swing]
         T[:3, 3] = self._p_swing
         if yaw_ref is not None:
-            c, s = math.cos(yaw_ref), math.sin(yaw_ref)
-            T[:3, :3] = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
+            T[:3, :3] = _yaw_matrix(yaw_ref)
         self.foot_task[self.swing].T_world_frame = T
 
     # ---- the tick ---------------------------------------------------------------------------------------
