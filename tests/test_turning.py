@@ -215,7 +215,7 @@ def test_good_yaw_steps_and_headed_goals_parse(tmp_path):
     assert [s.yaw for s in sc.walk.steps] == [0.3, 0.3]
     goal = parse({"robot": "g1", "walk": {"step_duration": 0.9, "goal": [1.0, 0.3, 0.6]}}, tmp_path / "g.toml")
     assert goal.walk.goal == (1.0, 0.3, 0.6)
-    with pytest.raises(ScenarioError, match="walk.goal: must be a list of 2 finite numbers"):
+    with pytest.raises(ScenarioError, match=r"walk.goal: must be \[x, y\] or \[x, y, yaw\]"):
         parse({"robot": "g1", "walk": {"step_duration": 0.9, "goal": [1.0, 0.3, 0.6, 1.0]}}, tmp_path / "g.toml")
 
 

@@ -305,6 +305,8 @@ def _walk(path: Path, table, robot: str) -> Walk:
         steps = tuple(parsed)
     else:
         raw = r.table.get("goal")
+        if isinstance(raw, list) and len(raw) not in (2, 3):
+            r.fail("goal", "must be [x, y] or [x, y, yaw] (finite numbers; [m], [rad])", raw)
         goal = r.vector("goal", 3 if isinstance(raw, list) and len(raw) == 3 else 2, required=True)
         if len(goal) == 3 and abs(goal[2]) > math.pi:
             r.fail("goal", "the heading (third element) must be within [-pi, pi] rad", list(goal))
