@@ -52,6 +52,8 @@ class StepLimits:
     max_yaw: float = 0.3  # [rad] the most a landing may turn outward (toe-out) from the pivot foot's heading
     max_yaw_in: float = 0.0  # [rad] the most the allocator turns a landing inward (toe-in); a listed step may
     # turn inward up to max_yaw
+    max_yaw_in_place: float = 0.3  # [rad] max_yaw for a step in place (the foot moves at most in_place_reach)
+    in_place_reach: float = 0.2  # [m]
     lateral_gap: float = 0.01  # [m] in the pivot foot's frame the swing sole keeps this far outside its side
     heading_tolerance: float = 0.05  # [rad] a goal within this bearing of the heading is walked without turning
     yaw_tolerance: float = 0.01  # [rad] a foot this close to its heading needs no turn (measured feet: ~1e-4)
@@ -259,16 +261,20 @@ class FootstepAllocator:
         closing, within the yaw limits from the pivot's), the foot on its side of the centre at that heading."""
         lim = self.limits
         yaw_pivot = float(yaws[side.other])
-        rel = wrap_angle(target_yaw - yaw_pivot) * side.lateral_sign  # > 0: the foot turns outward
-        if rel > lim.max_yaw:  # the turn left, in equal opening steps within the limit
-            rel = rel / math.ceil(rel / lim.max_yaw - 1e-9)
-        rel = max(rel, -_toe_in(rel, lim))
-        yaw = yaw_pivot + rel * side.lateral_sign
-        if abs(wrap_angle(target_yaw - yaw)) <= 1e-9:
-            yaw = target_yaw
-        p = self._spot(side, np.asarray(center, dtype=float), yaw)
+        p_from = np.asarray(feet[side], dtype=float)
+        for limit in (yaw_limit(lim, 0.0), lim.max_yaw):  # in place first; a step that moves on: the curve limit
+            rel = wrap_angle(target_yaw - yaw_pivot) * side.lateral_sign  # > 0: the foot turns outward
+            if rel > limit:  # the turn left, in equal opening steps within the limit
+                rel = rel / math.ceil(rel / limit - 1e-9)
+            rel = max(rel, -_toe_in(rel, lim))
+            yaw = yaw_pivot + rel * side.lateral_sign
+            if abs(wrap_angle(target_yaw - yaw)) <= 1e-9:
+                yaw = target_yaw
+            p = self._spot(side, np.asarray(center, dtype=float), yaw)
+            if float(np.linalg.norm(p - p_from[:2])) <= lim.in_place_reach:
+                break
         step = Footstep(side, np.array([p[0], p[1], float(self.terrain.height_at(p[0]))]), float(yaw))
-        return self._clamped(step, feet[side.other], yaw_pivot)
+        return self._clamped(step, feet[side.other], yaw_pivot, p_from)
 
     def _travel_step(self, side: Side, feet) -> Footstep:
         """The straight walk to the goal, along the walk's heading (computed in its frame)."""
@@ -308,9 +314,10 @@ class FootstepAllocator:
                 return wider
         return step
 
-    def _clamped(self, step: Footstep, p_pivot, yaw_pivot: float) -> Footstep:
+    def _clamped(self, step: Footstep, p_pivot, yaw_pivot: float, p_from=None) -> Footstep:
         """The step moved into the pivot foot's reach: forward, backward, lateral and yaw limits in the pivot's
-        frame, and its sole on its own side of the pivot sole (`lateral_gap`). Unchanged when within them."""
+        frame (`yaw_limit` of the move from p_from; None: max_yaw), and its sole on its own side of the pivot
+        sole (`lateral_gap`). Unchanged when within them."""
         lim = self.limits
         s = step.side.lateral_sign
         p_pivot = np.asarray(p_pivot, dtype=float)
@@ -319,7 +326,8 @@ class FootstepAllocator:
         d_yaw = wrap_angle(step.yaw - yaw_pivot)
         x = min(max(rel[0], -lim.max_backward), lim.max_length)
         wide = min(max(s * rel[1], lim.stance_width - lim.max_lateral), lim.stance_width + lim.max_lateral)
-        turn = min(max(s * d_yaw, -_toe_in(s * d_yaw, lim)), lim.max_yaw)
+        moved = math.inf if p_from is None else float(np.linalg.norm(step.p_world[:2] - np.asarray(p_from)[:2]))
+        turn = min(max(s * d_yaw, -_toe_in(s * d_yaw, lim)), yaw_limit(lim, moved))
         wide = max(wide, _min_width(self.sole, s * turn, lim.lateral_gap))
         if x == rel[0] and wide == s * rel[1] and turn == s * d_yaw:
             return step
@@ -388,6 +396,12 @@ class _Route:
     final: float  # [rad] heading at the goal
     turn_in: bool  # the feet first turn toward `travel`
     opening: Side  # the first foot to step when none is imposed
+
+
+def yaw_limit(lim: StepLimits, moved: float) -> float:
+    """[rad] the most a landing may turn from the pivot foot's heading when the swing foot moves `moved` [m]:
+    `max_yaw_in_place` for a step in place (within `in_place_reach`), else `max_yaw` (steps that walk on)."""
+    return max(lim.max_yaw, lim.max_yaw_in_place) if moved <= lim.in_place_reach else lim.max_yaw
 
 
 def _toe_in(turn_out: float, lim: StepLimits) -> float:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from controller.footsteps import FootstepAllocator, FootstepError, StepLimits, stance_violation
+from controller.footsteps import FootstepAllocator, FootstepError, StepLimits, stance_violation, yaw_limit
 from controller.support import Side, SoleShape, SupportRegion, sole_x_extent
 from controller.tractor import VirtualTractor, swing_path
 from controller.types import wrap_angle
@@ -33,7 +33,7 @@ def _feet(width: float, z: float = 0.0) -> dict:
 
 def _walk_plan(robot: str, goal, terrain=Terrain("flat")):
     """The allocator's nominal plan and, for every step, that it keeps the robot's limits: the legs never cross
-    (stance_violation, takeoff to landing), the heading within max_yaw of the pivot's, the reach in the pivot's
+    (stance_violation, takeoff to landing), the heading within the yaw limit of the pivot's, the reach in the pivot's
     frame. Returns the steps and the final feet poses."""
     sole, width = ROBOTS[robot]
     lim = _limits(robot)
@@ -42,8 +42,9 @@ def _walk_plan(robot: str, goal, terrain=Terrain("flat")):
     last = None
     for step in steps:
         pivot = feet[step.side.other]
+        moved = float(np.linalg.norm(step.p_world[:2] - feet[step.side][:2]))
         why = stance_violation(sole, step.side, pivot, yaws[step.side.other], feet[step.side], yaws[step.side],
-                               step.p_world, step.yaw, lim.max_yaw, lim.lateral_gap)
+                               step.p_world, step.yaw, yaw_limit(lim, moved), lim.lateral_gap)
         assert why is None, (step, why)
         rel = np.array([[math.cos(-yaws[step.side.other]), -math.sin(-yaws[step.side.other])],
                         [math.sin(-yaws[step.side.other]), math.cos(-yaws[step.side.other])]]) @ \
@@ -139,14 +140,14 @@ def test_the_issue_goals_no_longer_send_a_foot_across():
 def test_turn_in_place_alternates_opening_and_closing():
     steps, _, yaws = _walk_plan("talos", (0.0, 0.0, math.pi / 2))
     lim = _limits("talos")
-    n_open = math.ceil(math.pi / 2 / lim.max_yaw)
+    n_open = math.ceil(math.pi / 2 / yaw_limit(lim, 0.0))  # the in-place limit
     # The last opening step may land a little wide (its turned heel keeps the gap): one more step closes it.
     assert 2 * n_open <= len(steps) <= 2 * n_open + 1
     for k, step in enumerate(steps[:2 * n_open]):
         assert step.side is (Side.LEFT if k % 2 == 0 else Side.RIGHT)
         assert step.yaw == pytest.approx((k // 2 + 1) * math.pi / 2 / n_open)
         centre = step.p_world[:2] - step.side.lateral_sign * 0.085 * np.array([-math.sin(step.yaw), math.cos(step.yaw)])
-        assert np.linalg.norm(centre) < 0.02  # about the feet's centre
+        assert np.linalg.norm(centre) < 0.06  # about the feet's centre (an opening step lands wider at large turns)
 
 
 @settings(max_examples=40, deadline=None)
@@ -197,7 +198,9 @@ def _talos_steps(steps: str) -> dict:
     ('{ foot = "left", at = [0.15, 0.02, 0.0] }', "walk.steps[0].at", "overlap the other foot's sole"),
     # clear of the other sole in x, but on the line between the feet
     ('{ foot = "left", at = [0.25, 0.02, 0.0] }', "walk.steps[0].at", "the legs would cross"),
-    ('{ foot = "left", at = [0.0, 0.085, 0.0], yaw = 0.9 }', "walk.steps[0].yaw", "beyond the talos limit"),
+    ('{ foot = "left", at = [0.0, 0.085, 0.0], yaw = 1.3 }', "walk.steps[0].yaw",
+     "beyond the talos limit of 1.200 rad in place"),
+    ('{ foot = "left", at = [0.25, 0.11, 0.0], yaw = 0.5 }', "walk.steps[0].yaw", "beyond the talos limit of 0.400 rad"),
     # turned inward by 0.3 rad, 1 cm closer: its heel comes within 2 mm of the other sole's side
     ('{ foot = "right", at = [0.0, -0.075, 0.0], yaw = 0.3 }', "walk.steps[0].at", "comes within 0.002 m of the other foot's side at the landing"),
     ('{ foot = "left", at = [0.0, 0.085, 0.0], yaw = 4.0 }', "walk.steps[0].yaw", "within [-pi, pi]"),
@@ -249,13 +252,13 @@ def test_figure_draws_the_turned_soles(tmp_path):
 
 @pytest.fixture(scope="module")
 def talos_turn(tmp_path_factory):
-    """TALOS turns 0.5 rad to the right in place (two opening steps of 0.25 rad): the default suite's smoke."""
+    """TALOS turns 1.0 rad to the right in place (one opening step, one closing): the default suite's smoke."""
     from tools.run import run_scenario
     from tools.scenario import load
 
     path = tmp_path_factory.mktemp("talos_turn") / "talos_turn_smoke.toml"
     path.write_text('name = "talos-turn-smoke"\nrobot = "talos"\n[walk]\nstep_duration = 1.2\n'
-                    'swing_clearance = 0.04\ngoal = [0.0, 0.0, -0.5]\n')
+                    'swing_clearance = 0.04\ngoal = [0.0, 0.0, -1.0]\n')
     return run_scenario(load(path))
 
 
@@ -263,8 +266,9 @@ def test_talos_turns_in_place(talos_turn):
     r = talos_turn
     assert r.completed, r.fall_reason
     landings = r.walker.landings
-    assert len(landings) == len(r.walker.steps) == 4
-    assert [l.planned_yaw for l in landings] == pytest.approx([-0.25, -0.25, -0.5, -0.5])
+    assert len(landings) == len(r.walker.steps) <= 3  # a third step when the opening one landed wide (the gap)
+    assert [l.planned_yaw for l in landings] == pytest.approx([-1.0] * len(landings))
+    assert [l.foot for l in landings[:2]] == [Side.RIGHT, Side.LEFT]
     assert max(l.error for l in landings) < 0.005
     assert max(l.yaw_error for l in landings) < 0.03
     assert max(l.cp_error for l in landings) < 0.04

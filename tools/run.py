@@ -65,16 +65,17 @@ def make_planner(name: str, sc: Scenario, params: WalkParams, zeta: float, start
 
 
 # Reach of each robot kind for online allocation (walk.goal) [m]; the stance comes from the initial feet.
-# max_yaw [rad], the most a landing turns from the pivot foot (listed steps and the allocator's turns): the
-# largest measured on a listed-step curve (each step turned by it, 0.15 / 0.12 m ahead): TALOS 0.4 completes
-# (0.6 is beyond its reach at the widened stance), the G1 0.3 (0.4 falls at step 6). Turning in place both
-# took more (TALOS 1.0 rad a step, the G1 1.2), so the curve figure is the limit.
+# max_yaw [rad], the most a landing turns from the pivot foot on a step that walks on: the largest measured on
+# a listed-step curve (each step turned by it, 0.15 / 0.12 m ahead): TALOS 0.4 completes (0.6 is beyond its
+# reach at the widened stance), the G1 0.3 (0.4 falls at step 6). max_yaw_in_place, for a step whose foot moves
+# at most in_place_reach (0.2 m): both robots turned in place by 1.5 rad a step (two opening steps, goal
+# heading 2.99 rad) with the CP at landing within 25 mm; 1.2 keeps a margin.
 STEP_LIMITS = {
     "point-mass": dict(nominal_length=0.15, max_length=0.15, max_rise=0.05, edge_margin=0.005, lateral_gap=0.005),
     "talos": dict(nominal_length=0.25, max_length=0.32, max_rise=0.16, edge_margin=0.02, riser_margin=0.045,
-                  max_yaw=0.4),
+                  max_yaw=0.4, max_yaw_in_place=1.2),
     "g1": dict(nominal_length=0.15, max_length=0.25, max_rise=0.08, edge_margin=0.03, riser_margin=0.035,
-               max_yaw=0.3, max_backward=0.08, max_lateral=0.06),
+               max_yaw=0.3, max_yaw_in_place=1.2, max_backward=0.08, max_lateral=0.06),
 }
 
 

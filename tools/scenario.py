@@ -354,7 +354,7 @@ def check_footsteps(sc: Scenario, sole: SoleShape | None, start_feet: dict | Non
     standing feet."""
     if sc.walk.steps is None:
         return
-    from controller.footsteps import StepLimits, stance_violation
+    from controller.footsteps import StepLimits, stance_violation, yaw_limit
     from controller.support import sole_x_extent
     from controller.types import wrap_angle
     from tools.run import STEP_LIMITS  # here: tools.run imports this module
@@ -385,19 +385,22 @@ def check_footsteps(sc: Scenario, sole: SoleShape | None, start_feet: dict | Non
                                     f"{sc.robot} limit of {max_len} m {got}")
             yaw_pivot = yaws[step.side.other]
             turn = wrap_angle(step.yaw - yaw_pivot)
-            if abs(turn) > limits.max_yaw + 1e-9:
+            mine_from = feet[step.side]
+            moved = math.inf if mine_from is None else float(np.linalg.norm(at[:2] - np.asarray(mine_from)[:2]))
+            max_yaw = yaw_limit(limits, moved)
+            if abs(turn) > max_yaw + 1e-9:
+                in_place = " in place" if max_yaw != limits.max_yaw else ""
                 raise ScenarioError(f"{sc.path}: walk.steps[{i}].yaw: turns {turn:.3f} rad from the pivot foot, "
-                                    f"beyond the {sc.robot} limit of {limits.max_yaw:.3f} rad {got}")
+                                    f"beyond the {sc.robot} limit of {max_yaw:.3f} rad{in_place} {got}")
             if sole is not None:
                 other = SupportRegion.of_soles(sole, [np.asarray(pivot)], [yaw_pivot])
                 mine = SupportRegion.of_soles(sole, [at], [step.yaw])
                 if any(other.contains(c, margin=1e-6) for c in sole.corners_xy(at, step.yaw)) or any(
                         mine.contains(c, margin=1e-6) for c in sole.corners_xy(np.asarray(pivot), yaw_pivot)):
                     raise ScenarioError(f"{sc.path}: {key}: the sole would overlap the other foot's sole {got}")
-                mine_from = feet[step.side]
                 why = stance_violation(sole, step.side, np.asarray(pivot), yaw_pivot,
                                        np.asarray(mine_from if mine_from is not None else at), yaws[step.side],
-                                       at, step.yaw, limits.max_yaw, limits.lateral_gap)
+                                       at, step.yaw, max_yaw, limits.lateral_gap)
                 if why is not None:
                     raise ScenarioError(f"{sc.path}: {key}: {why} {got}")
         feet[step.side] = tuple(at)
