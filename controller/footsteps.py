@@ -8,10 +8,11 @@ feet alternating; after any change of ground height the other foot joins the ste
 A goal may carry a final heading. The route, decided from the feet first seen, has three legs: turn in place
 toward the goal when it is not ahead (within `heading_tolerance`), walk along the line to it, turn in place to
 the final heading; a leg with nothing to do is skipped. Turning in place alternates an opening step (the foot
-on the turning side turns outward by up to `max_yaw` from the pivot foot's heading) and a closing step (the
-other foot comes parallel), both feet kept symmetric about the centre of the turn. Every step is clamped into
-the pivot foot's reach (forward, backward, lateral, yaw) and kept on its own side of the pivot sole
-(`stance_violation`). The ground varies with world x only (models.terrain.Terrain): on a terrain with edges the
+on the turning side turns outward from the pivot foot's heading, by equal steps up to `max_yaw_in_place`, or
+`max_yaw` for a step that also walks on) and a closing step (the other foot comes parallel), both feet kept
+symmetric about the centre of the turn. Every step is clamped into the pivot foot's reach (forward, backward,
+lateral, yaw) and kept on its own side of the pivot sole (`stance_violation`), widened where its swing would
+sweep the other sole. The ground varies with world x only (models.terrain.Terrain): on a terrain with edges the
 walk is straightened along +x (a lateral offset is walked as side steps within `max_lateral`) and the final turn
 is made only where the turned soles fit on the goal's tread; otherwise the goal is refused.
 """

@@ -277,7 +277,7 @@ def test_talos_turns_in_place(talos_turn):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name,n_steps", [("turn_in_place", 9), ("g1_corner", 12)])
+@pytest.mark.parametrize("name,n_steps", [("turn_in_place", 5), ("g1_corner", 10)])
 def test_full_body_turning_scenes(scenarios_dir, tmp_path, name, n_steps):
     """TALOS turns 90 degrees in place; the G1 turns toward a goal to its left, walks there, turns to its heading."""
     code = main(["run", str(scenarios_dir / f"{name}.toml"), "--out", str(tmp_path), "--quiet"])
