@@ -277,9 +277,10 @@ def test_talos_turns_in_place(talos_turn):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name,n_steps", [("turn_in_place", 5), ("g1_corner", 10)])
+@pytest.mark.parametrize("name,n_steps", [("turn_in_place", 5), ("g1_corner", 10), ("stairs_3cm_turn", 19)])
 def test_full_body_turning_scenes(scenarios_dir, tmp_path, name, n_steps):
-    """TALOS turns 90 degrees in place; the G1 turns toward a goal to its left, walks there, turns to its heading."""
+    """TALOS turns 90 degrees in place; the G1 turns toward a goal to its left, walks there, turns to its heading;
+    TALOS climbs five stairs and turns on the landing."""
     code = main(["run", str(scenarios_dir / f"{name}.toml"), "--out", str(tmp_path), "--quiet"])
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert code == 0 and summary["completed"], summary["fall_reason"]
