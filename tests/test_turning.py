@@ -151,7 +151,8 @@ def test_turn_in_place_alternates_opening_and_closing():
 
 
 @settings(max_examples=40, deadline=None)
-@given(x=st.floats(-1.5, 2.0), y=st.floats(-1.5, 1.5), yaw=st.floats(-math.pi, math.pi), robot=st.sampled_from(["talos", "g1"]))
+@given(x=st.floats(-1.5, 2.0), y=st.floats(-1.5, 1.5), yaw=st.floats(-math.pi, math.pi),
+       robot=st.sampled_from(["talos", "g1"]))
 def test_any_flat_goal_is_reached_within_the_limits(x, y, yaw, robot):
     goal = (x, y, yaw)
     _, feet, yaws = _walk_plan(robot, goal)
@@ -200,9 +201,11 @@ def _talos_steps(steps: str) -> dict:
     ('{ foot = "left", at = [0.25, 0.02, 0.0] }', "walk.steps[0].at", "the legs would cross"),
     ('{ foot = "left", at = [0.0, 0.085, 0.0], yaw = 1.3 }', "walk.steps[0].yaw",
      "beyond the talos limit of 1.200 rad in place"),
-    ('{ foot = "left", at = [0.25, 0.11, 0.0], yaw = 0.5 }', "walk.steps[0].yaw", "beyond the talos limit of 0.400 rad"),
+    ('{ foot = "left", at = [0.25, 0.11, 0.0], yaw = 0.5 }', "walk.steps[0].yaw",
+     "beyond the talos limit of 0.400 rad"),
     # turned inward by 0.3 rad, 1 cm closer: its heel comes within 2 mm of the other sole's side
-    ('{ foot = "right", at = [0.0, -0.075, 0.0], yaw = 0.3 }', "walk.steps[0].at", "comes within 0.002 m of the other foot's side at the landing"),
+    ('{ foot = "right", at = [0.0, -0.075, 0.0], yaw = 0.3 }', "walk.steps[0].at",
+     "comes within 0.002 m of the other foot's side at the landing"),
     ('{ foot = "left", at = [0.0, 0.085, 0.0], yaw = 4.0 }', "walk.steps[0].yaw", "within [-pi, pi]"),
 ])
 def test_bad_yaw_steps_are_refused(tmp_path, steps, key, fragment):

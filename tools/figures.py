@@ -1,5 +1,5 @@
 """Figures in the manner of the paper: x-y loci of COM, desired and actual ZMP, soles (Figs. 3-6), and x-y plus
-x-z for walks over terrain (Fig. 7). Headless (Agg)."""
+x-z for walks over terrain (Fig. 7); soles are drawn turned by their headings. Headless (Agg)."""
 
 from __future__ import annotations
 

@@ -4,9 +4,9 @@ Per-tick signals go out as columns (`rr.send_columns`, ~2 us a tick) from the ru
 `rr.log` per entity per tick (~58 us a call). Timeline `sim_time` [s] counts from the plan start.
 
 Entities: world/terrain (static), world/com, world/capture_point, world/zmp/desired, world/zmp/actual,
-world/feet/{left,right} (sole boxes), world/support (polygon, at phase changes), world/tractor/path (at each
-lift-off), world/tractor/point, world/swing_ref, world/loci/* (whole paths, static), world/plan/footholds (online
-allocation: the footholds decided so far), events (text log),
+world/feet/{left,right} (sole boxes, turned by the feet's headings), world/support (polygon, at phase changes),
+world/tractor/path (at each lift-off), world/tractor/point, world/swing_ref, world/loci/* (whole paths, static),
+world/plan/footholds (online allocation: the footholds decided so far), events (text log),
 plots/{x,y}/* and plots/remaining_time (time series). Plants may add their own entities (`extra_logger`).
 """
 

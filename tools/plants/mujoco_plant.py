@@ -123,8 +123,7 @@ class MujocoPlant:
             mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_SITE, self.site_id[s], self._v6, 0)
             down = self.foot_load[s] > self.contact_threshold
             latched = self._latched[s]  # (x, y, z [m], yaw [rad])
-            if down and latched is not None and abs(p[0] - latched[0]) < FOOT_LATCH_TOLERANCE \
-                    and abs(p[1] - latched[1]) < FOOT_LATCH_TOLERANCE and abs(p[2] - latched[2]) < FOOT_LATCH_TOLERANCE \
+            if down and latched is not None and float(np.abs(p - latched[:3]).max()) < FOOT_LATCH_TOLERANCE \
                     and abs(yaw[s] - latched[3]) < FOOT_LATCH_YAW_TOLERANCE:
                 p = latched[:3].copy()  # a foot on the ground reports where it came to rest
                 yaw[s] = float(latched[3])
