@@ -187,7 +187,7 @@ class Walker:
                                                     est.p_world_foot[swing], est.v_world_foot[swing])
             command.swing_p_ref, command.swing_v_ref, command.swing_a_ref = p_ref, v_ref, a_ref
             command.tractor_point = self.tractor.position.copy()
-            command.swing_yaw_ref, command.swing_yaw_rate_ref = self.tractor.yaw, self.tractor.yaw_rate
+            command.swing_yaw_ref = self.tractor.yaw
         else:
             command.swing_yaw_ref = float(est.yaw_world_foot[swing])
             command.swing_p_ref = est.p_world_foot[swing].copy()

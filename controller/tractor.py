@@ -279,11 +279,6 @@ class VirtualTractor:
         """[rad] the swing foot's heading reference: linear in the path parameter s (takeoff at 0, landing at 1)."""
         return self.yaw_takeoff + self.state.s * (self.yaw_landing - self.yaw_takeoff)
 
-    @property
-    def yaw_rate(self) -> float:
-        """[rad/s] d(yaw)/dt = s' (yaw_landing - yaw_takeoff)."""
-        return self.state.s_rate * (self.yaw_landing - self.yaw_takeoff)
-
     def start(self) -> None:
         """Activate the driving input and the traction (time t + T_L, eqs. 31-32)."""
         self.state.driving = True

@@ -56,7 +56,6 @@ class Command:
     swing_v_ref: np.ndarray | None = None  # (3,) [m/s]
     swing_a_ref: np.ndarray | None = None  # (3,) [m/s^2]
     swing_yaw_ref: float | None = None  # [rad] swing-foot heading at the end of the tick
-    swing_yaw_rate_ref: float = 0.0  # [rad/s]
     tractor_point: np.ndarray | None = None  # (3,) [m]
     landing_target: np.ndarray | None = None  # (3,) [m] current step's desired landing point
     remaining_time: float = 0.0  # [s] T
