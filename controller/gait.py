@@ -22,10 +22,10 @@ import numpy as np
 
 from controller import foot_guided, landing
 from controller.planners import FootGuidedPlanner, StepContext
-from controller.support import Side, SupportRegion
+from controller.support import Side, SupportRegion, rotation_2d, sole_x_envelope
 from controller.tractor import VirtualTractor, swing_path
 from controller.types import (Command, ControllerError, Estimate, Event, EventKind, Footstep, Landing, Phase,
-                              WalkParams)
+                              WalkParams, wrap_angle)
 
 TOUCHDOWN_MIN_PROGRESS = 0.5  # tractor path fraction before which a swing-foot contact is not a touchdown
 TOUCHDOWN_GRACE = 0.2  # [s] a swing foot still in the air this long after T is put down where it is
@@ -85,10 +85,11 @@ class Walker:
         return None if self.done else self.steps[self.step_index]
 
     def support_region(self, est: Estimate, single_side: Side | None) -> SupportRegion:
-        sole = self.params.sole
+        sole, yaw = self.params.sole, est.yaw_world_foot
         if single_side is not None:
-            return SupportRegion.of_soles(sole, [est.p_world_foot[single_side]])
-        return SupportRegion.of_soles(sole, [est.p_world_foot[Side.LEFT], est.p_world_foot[Side.RIGHT]])
+            return SupportRegion.of_soles(sole, [est.p_world_foot[single_side]], [yaw[single_side]])
+        return SupportRegion.of_soles(sole, [est.p_world_foot[Side.LEFT], est.p_world_foot[Side.RIGHT]],
+                                      [yaw[Side.LEFT], yaw[Side.RIGHT]])
 
     def _zeta(self, p_com: np.ndarray, ground_height: float) -> float:
         """zeta recomputed from the current COM height over the pivot sole (eq. 3)."""
@@ -121,10 +122,11 @@ class Walker:
         """Online allocation: decide the next landing from the measured feet (nothing left: settle)."""
         if self.allocator is not None and self.step_index >= len(self.steps):
             last = self.steps[-1].side if self.steps else None
-            step = self.allocator.next_step(est.p_world_foot, last)
+            step = self.allocator.next_step(est.p_world_foot, last, est.yaw_world_foot)
             if step is not None:
                 self.steps.append(step)
-                self.record_event(k, EventKind.FOOTSTEP, foot=step.side.value, at=step.p_world.tolist())
+                self.record_event(k, EventKind.FOOTSTEP, foot=step.side.value, at=step.p_world.tolist(),
+                                  yaw=step.yaw)
         if self.done:
             self.phase = Phase.SETTLE
             self._enter_settle(k, est)
@@ -146,6 +148,7 @@ class Walker:
             self._tow(k, est, command)
         else:
             swing = self.current_step.side
+            command.swing_yaw_ref = float(est.yaw_world_foot[swing])
             command.swing_p_ref = est.p_world_foot[swing].copy()
             command.swing_v_ref = np.zeros(3)
             command.swing_a_ref = np.zeros(3)
@@ -155,7 +158,7 @@ class Walker:
     # ---- SINGLE_SUPPORT ---------------------------------------------------------------------------
     def _enter_single_support(self, k: int, est: Estimate) -> None:
         swing = self.current_step.side
-        path = self._start_tractor(est.p_world_foot[swing], k)
+        path = self._start_tractor(est.p_world_foot[swing], k, est.yaw_world_foot[swing])
         self._lift_tick = k
         self.record_event(k, EventKind.LIFT_OFF, foot=swing.value, path=path.sample(48))
 
@@ -166,7 +169,8 @@ class Walker:
         t_swing = time.perf_counter_ns()
         self.tick_ns["law"] = t_swing - t_law
         if self._retarget_swing:
-            self._start_tractor(est.p_world_foot[self.current_step.side], k)
+            swing = self.current_step.side
+            self._start_tractor(est.p_world_foot[swing], k, est.yaw_world_foot[swing])
         self._tow(k, est, command)
         self.tick_ns["swing"] = time.perf_counter_ns() - t_swing
         return command
@@ -188,7 +192,8 @@ class Walker:
         p_com, v_com = est.p_world_com, est.v_world_com
         cp = p_com[:2] + v_com[:2] / self._zeta(p_com, est.p_world_foot[step.side.other][2])
         landing = Landing(step.side, k, (k - self._step_start_tick) * self.params.dt,
-                          np.asarray(step.p_world, dtype=float), est.p_world_foot[step.side].copy(), cp)
+                          np.asarray(step.p_world, dtype=float), est.p_world_foot[step.side].copy(), cp,
+                          step.yaw, float(est.yaw_world_foot[step.side]))
         self.landings.append(landing)
         self.record_event(k, EventKind.LANDING, foot=step.side.value, error=landing.error,
                           cp_error=landing.cp_error, extended=self._step_extension_ticks * self.params.dt)
@@ -255,6 +260,7 @@ class Walker:
                                                 est.p_world_foot[swing], est.v_world_foot[swing])
         command.swing_p_ref, command.swing_v_ref, command.swing_a_ref = p_ref, v_ref, a_ref
         command.tractor_point = self.tractor.position.copy()
+        command.swing_yaw_ref = self.tractor.yaw
 
     def _cp_target(self, step: Footstep, zeta: float) -> np.ndarray:
         """The law's capture-point target dxS [m]: the landing point, or with `cp_offset` the capture point a
@@ -268,7 +274,12 @@ class Walker:
             return target
         rel = np.asarray(self.steps[following].p_world, dtype=float)[:2] - target
         growth = math.exp(zeta * self.params.step_duration)
-        return target + np.array([rel[0] / (growth - 1.0), rel[1] / (growth + 1.0)])
+        heading = 0.5 * (step.yaw + self.steps[following].yaw)  # the walk's direction over the two steps
+        if heading == 0.0:
+            return target + np.array([rel[0] / (growth - 1.0), rel[1] / (growth + 1.0)])
+        rot = rotation_2d(heading)
+        rel = rot.T @ rel  # forward / lateral in the walk's direction
+        return target + rot @ np.array([rel[0] / (growth - 1.0), rel[1] / (growth + 1.0)])
 
     def _extend(self, k, ctx, zmp, com_acc, region, outside):
         """Sec. II-C: lengthen the remaining time until the desired ZMP lies inside the region."""
@@ -309,7 +320,7 @@ class Walker:
         if float(np.linalg.norm(target - ctx.p_landing)) < 1e-4:
             return zmp, com_acc, region, outside
         z = float(self.ground.height_at(target[0])) if self.ground is not None else float(step.p_world[2])
-        new = Footstep(step.side, np.array([target[0], target[1], z]))
+        new = Footstep(step.side, np.array([target[0], target[1], z]), step.yaw)
         self.steps[self.step_index] = new
         self.record_event(k, EventKind.LANDING_MODIFIED, foot=step.side.value, old=step.p_world.tolist(),
                           new=new.p_world.tolist())
@@ -320,13 +331,17 @@ class Walker:
         zmp, com_acc = self.planner.desired(ctx)
         return zmp, com_acc, region, max(region.signed_distance(zmp), 0.0)
 
-    def _start_tractor(self, p_world_foot: np.ndarray, k: int):
-        """A tractor on a new path from the foot's current point to the current step's landing point (tick k)."""
+    def _start_tractor(self, p_world_foot: np.ndarray, k: int, yaw_foot: float = 0.0):
+        """A tractor on a new path from the foot's current point and heading yaw_foot [rad] to the current step's
+        landing point and heading (tick k). The ground under the sole is taken over the sole's world-x extent
+        at every heading it passes through."""
         p = self.params
+        yaw_end = yaw_foot + wrap_angle(self.current_step.yaw - yaw_foot)  # the short way round
+        heel, toe = sole_x_envelope(p.sole, yaw_foot, yaw_end)
         p_end = np.asarray(self.current_step.p_world, dtype=float) - np.array([0.0, 0.0, p.touchdown_depth])
-        path = swing_path(p_world_foot, p_end, self.ground, p.swing_clearance,
-                          heel=p.sole.heel_to_point, toe=p.sole.toe_from_point)
-        self.tractor = VirtualTractor(path, p.tractor_mass, p.tractor_alpha)
+        path = swing_path(p_world_foot, p_end, self.ground, p.swing_clearance, heel=heel, toe=toe)
+        self.tractor = VirtualTractor(path, p.tractor_mass, p.tractor_alpha, yaw_takeoff=float(yaw_foot),
+                                      yaw_landing=float(yaw_end))
         self.tractor.start()
         self._retarget_swing = False
         return path

@@ -7,6 +7,7 @@ each tick; the controller answers with a `Command`. World frame, SI units throug
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -36,11 +37,14 @@ _PHASE_INDEX = {phase: i for i, phase in enumerate(PHASES)}
 class ControllerError(Exception):
     """The controller cannot continue from the measured state (a falling robot: COM below the pivot sole, an
     infeasible whole-body reference). The loop ends the run as a fall; any other exception is a bug."""
+def wrap_angle(a: float) -> float:
+    """[rad] a wrapped to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @dataclass(frozen=True)
 class Footstep:
-    """A planned landing: which foot, and where its nominal point lands (world) [m]."""
+    """A planned landing: which foot, where its nominal point lands (world) [m], and its heading."""
 
     side: Side
     p_world: np.ndarray  # (3,)
@@ -58,6 +62,7 @@ class Estimate:
     foot_contact: dict[Side, bool]
     a_world_com: np.ndarray | None = None  # (3,) [m/s^2]; only preview control needs it
     p_world_cop: np.ndarray | None = None  # (3,) [m] measured centre of pressure (actual ZMP)
+    yaw_world_foot: dict[Side, float] = field(default_factory=lambda: {Side.LEFT: 0.0, Side.RIGHT: 0.0})  # [rad]
 
 
 @dataclass
@@ -73,6 +78,7 @@ class Command:
     swing_p_ref: np.ndarray | None = None  # (3,) [m] swing-foot reference at the end of the tick
     swing_v_ref: np.ndarray | None = None  # (3,) [m/s]
     swing_a_ref: np.ndarray | None = None  # (3,) [m/s^2]
+    swing_yaw_ref: float | None = None  # [rad] swing-foot heading at the end of the tick
     tractor_point: np.ndarray | None = None  # (3,) [m]
     landing_target: np.ndarray | None = None  # (3,) [m] current step's desired landing point
     remaining_time: float = 0.0  # [s] T
@@ -99,7 +105,8 @@ def _xyz(p) -> str:
 
 
 _EVENT_TEXT = {
-    EventKind.FOOTSTEP: lambda d: f"next foothold: {d['foot']} at {_xyz(d['at'])}",
+    EventKind.FOOTSTEP: lambda d: (f"next foothold: {d['foot']} at {_xyz(d['at'])}"
+                                   + (f", yaw {d['yaw']:.3f} rad" if d.get("yaw") else "")),
     EventKind.LIFT_OFF: lambda d: f"{d['foot']} foot lifted off",
     EventKind.LANDING: lambda d: (f"{d['foot']} foot landed: error {d['error'] * 1e3:.2f} mm, capture-point error "
                                   f"{d['cp_error'] * 1e3:.2f} mm" + (f", step extended by {d['extended'] * 1e3:.0f} "
@@ -136,10 +143,17 @@ class Landing:
     planned: np.ndarray  # (3,) [m]
     actual: np.ndarray  # (3,) [m]
     cp: np.ndarray  # (2,) [m] capture point at the landing instant
+    planned_yaw: float = 0.0  # [rad]
+    actual_yaw: float = 0.0  # [rad]
 
     @property
     def error(self) -> float:
         return float(np.linalg.norm(self.actual[:2] - self.planned[:2]))
+
+    @property
+    def yaw_error(self) -> float:
+        """[rad] |actual - planned heading|, wrapped to [0, pi]."""
+        return abs(wrap_angle(self.actual_yaw - self.planned_yaw))
 
     @property
     def cp_error(self) -> float:

@@ -15,7 +15,8 @@ _POSTURE = {
 PROFILE = RobotProfile(
     name="g1",
     steps=StepLimits(nominal_length=0.15, max_length=0.25, max_rise=0.08, edge_margin=0.03,
-                     riser_margin=0.035),
+                     riser_margin=0.035, max_yaw=0.3, max_yaw_in_place=1.2, max_backward=0.08,
+                     max_lateral=0.06),
     # From standing the desired ZMP enters the 6 cm wide pivot sole only ~0.52 s into the first step whatever T
     # is, so the first step gets 0.5 s more for a usable swing.
     gait=GaitSettings(reach=0.35, swing_clearance=0.04, landing_by_contact=True, touchdown_depth=0.005,

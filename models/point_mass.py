@@ -5,6 +5,7 @@ from models.profile import GaitSettings, Profile
 
 PROFILE = Profile(
     name="point-mass",
-    steps=StepLimits(nominal_length=0.15, max_length=0.15, max_rise=0.05, edge_margin=0.005),
+    steps=StepLimits(nominal_length=0.15, max_length=0.15, max_rise=0.05, edge_margin=0.005,
+                     lateral_gap=0.005),
     gait=GaitSettings(reach=1.0, swing_clearance=0.02),
 )

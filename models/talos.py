@@ -18,7 +18,7 @@ _POSTURE = {
 PROFILE = RobotProfile(
     name="talos",
     steps=StepLimits(nominal_length=0.25, max_length=0.32, max_rise=0.16, edge_margin=0.02,
-                     riser_margin=0.045),
+                     riser_margin=0.045, max_yaw=0.4, max_yaw_in_place=1.2),
     gait=GaitSettings(reach=0.45, swing_clearance=0.04, landing_by_contact=True, touchdown_depth=0.005,
                       min_swing_duration=0.3, modify_landing=False, cp_offset=True),
     urdf="talos_data/robots/talos_reduced_box.urdf",

@@ -117,7 +117,7 @@ def make_planner(name: str, sc: Scenario, params: WalkParams, zeta: float, start
     raise ValueError(f"unknown planner {name!r} (foot_guided, preview, dcm)")
 
 
-def make_allocator(sc: Scenario, profile: Profile, sole, start_feet: dict):
+def make_allocator(sc: Scenario, profile: Profile, sole, start_feet: dict, start_yaws: dict | None = None):
     """The online footstep allocator for a `walk.goal` scenario, its nominal plan checked now: an unreachable
     goal is bad input (ScenarioError naming walk.goal)."""
     from controller.footsteps import FootstepAllocator, FootstepError
@@ -126,7 +126,7 @@ def make_allocator(sc: Scenario, profile: Profile, sole, start_feet: dict):
     limits = dataclasses.replace(profile.steps, stance_width=stance)
     try:
         allocator = FootstepAllocator(sc.terrain, sole, limits, sc.walk.goal)
-        plan = allocator.plan(start_feet)
+        plan = allocator.plan(start_feet, yaws=start_yaws)
     except FootstepError as e:
         raise ScenarioError(f"{sc.path}: walk.goal: {e} (got {list(sc.walk.goal)!r})") from None
     return allocator, plan
@@ -193,10 +193,10 @@ def build(sc: Scenario, planner: str = "foot_guided", seed: int = 0, duration: f
     params = walk_params(sc, profile, sole)
     if sc.walk.steps is not None:
         if not sc.is_point_mass:
-            check_footsteps(sc, sole, start_feet)  # reach and overlap with the model's soles, from its feet
+            check_footsteps(sc, sole, start_feet, est0.yaw_world_foot)  # with the model's soles, from its feet
         allocator, plan = None, list(sc.walk.steps)
     else:
-        allocator, plan = make_allocator(sc, profile, sole, start_feet)
+        allocator, plan = make_allocator(sc, profile, sole, start_feet, est0.yaw_world_foot)
         check_run_length(sc, len(plan))  # a goal's step count is known only now
     capacity = max_ticks(sc, params, duration, len(plan))
     if capacity > MAX_TICKS:
@@ -328,6 +328,8 @@ def trace_tick(trace: Trace, est, cmd, zmp_actual) -> None:
     d["com_acc_desired"][n] = cmd.com_acc
     d["left_foot"][n] = est.p_world_foot[Side.LEFT]
     d["right_foot"][n] = est.p_world_foot[Side.RIGHT]
+    yaw = d["foot_yaw"][n]
+    yaw[0], yaw[1] = est.yaw_world_foot[Side.LEFT], est.yaw_world_foot[Side.RIGHT]
     if cmd.swing_p_ref is not None:
         d["swing_ref"][n] = cmd.swing_p_ref
     if cmd.tractor_point is not None:

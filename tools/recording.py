@@ -7,7 +7,7 @@ counts from the plan start. Sinks: a `rr.FileSink` (the .rrd), a `rr.GrpcSink` (
 `--spawn`), a `rr.GrpcServerSink` (`--serve-web`).
 
 Entities: world/terrain (static), world/com, world/capture_point, world/zmp/desired, world/zmp/actual,
-world/feet/{left,right} (sole boxes), world/support (polygon, at phase changes), world/tractor/path (at each
+world/feet/{left,right} (sole boxes, turned by the feet's headings), world/support (polygon, at phase changes), world/tractor/path (at each
 lift-off), world/tractor/point, world/swing_ref, world/loci/* (whole paths, static, at the end),
 world/plan/footholds (online allocation: the footholds decided so far), events (text log),
 plots/{x,y}/* and plots/remaining_time (time series); a full-body plant adds its own
@@ -119,11 +119,16 @@ class Recording:
         for path, signal, _, _ in POINTS:
             xyz = d[signal][a:b] if signal is not None else np.column_stack([d["cp"][a:b], d["zmp_desired"][a:b, 2]])
             _points(rec, path, t, xyz)
-        for side in Side:
+        offset = 0.5 * (self.sole.toe_from_point - self.sole.heel_to_point)  # box centre ahead of the foot point
+        for i, side in enumerate(Side):
+            yaw = np.nan_to_num(d["foot_yaw"][a:b, i])
             center = d[f"{side.value}_foot"][a:b].copy()
-            center[:, 0] += 0.5 * (self.sole.toe_from_point - self.sole.heel_to_point)
+            center[:, 0] += offset * np.cos(yaw)
+            center[:, 1] += offset * np.sin(yaw)
             center[:, 2] += 0.002
-            rec.send_columns(f"world/feet/{side.value}", indexes=_index(t), columns=rr.Boxes3D.columns(centers=center))
+            quat_xyzw = np.column_stack([np.zeros_like(yaw), np.zeros_like(yaw), np.sin(0.5 * yaw), np.cos(0.5 * yaw)])
+            rec.send_columns(f"world/feet/{side.value}", indexes=_index(t),
+                             columns=rr.Boxes3D.columns(centers=center, quaternions=quat_xyzw))
         for axis, i in (("x", 0), ("y", 1)):
             for name, signal, _ in SERIES:
                 rec.send_columns(f"plots/{axis}/{name}", indexes=_index(t),
@@ -144,11 +149,11 @@ class Recording:
         for i in np.flatnonzero(key != previous):
             k = a + int(i)
             feet = {Side.LEFT: d["left_foot"][k], Side.RIGHT: d["right_foot"][k]}
+            yaw = {Side.LEFT: float(np.nan_to_num(d["foot_yaw"][k, 0])), Side.RIGHT: float(np.nan_to_num(d["foot_yaw"][k, 1]))}
             swing = int(d["swing"][k, 0])
-            down = [feet[s] for j, s in enumerate((Side.LEFT, Side.RIGHT))
-                    if not (d["phase"][k, 0] == single and swing == j)]
-            region = SupportRegion.of_soles(self.sole, down)
-            z = float(np.mean([p[2] for p in down]))
+            down = [s for j, s in enumerate((Side.LEFT, Side.RIGHT)) if not (d["phase"][k, 0] == single and swing == j)]
+            region = SupportRegion.of_soles(self.sole, [feet[s] for s in down], [yaw[s] for s in down])
+            z = float(np.mean([feet[s][2] for s in down]))
             rec.set_time(TIMELINE, duration=k * trace.dt)
             rec.log("world/support", rr.LineStrips3D([_polygon(region.vertices, z)], colors=[COLORS["support"]],
                                                     radii=[0.002]))

@@ -19,6 +19,8 @@ are counted as "edge contacts" (episodes), not falls.
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
@@ -31,6 +33,7 @@ from tools.plants.disturbances import Pushes
 CONTACT_FRACTION = 0.08  # [-] of the robot weight: a foot carrying more is in contact
 FALL_HEIGHT_FRACTION = 0.6  # [-] of the standing base height
 FOOT_LATCH_TOLERANCE = 2e-3  # [m] a foot in contact moving less than this reports its touchdown point
+FOOT_LATCH_YAW_TOLERANCE = 5e-3  # [rad] and turning less than this, its touchdown heading (support hulls stay cached)
 FALL_CHECK_TICKS = 10  # the base height is checked every this many ticks (non-finite state: every tick)
 _NAN3 = np.full(3, np.nan)
 
@@ -115,22 +118,25 @@ class MujocoPlant:
     def estimate(self) -> Estimate:
         """The measured state (after `sense`): COM of the base subtree, foot points, contacts, last COP."""
         d = self.data
-        feet, vel, contact = {}, {}, {}
+        feet, vel, contact, yaw = {}, {}, {}, {}
         for s in Side:
             p = d.site_xpos[self.site_id[s]].copy()
+            R = d.site_xmat[self.site_id[s]]  # row-major 3x3: heading of the sole's x axis
+            yaw[s] = math.atan2(R[3], R[0])
             mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_SITE, self.site_id[s], self._v6, 0)
             down = self.foot_load[s] > self.contact_threshold
-            latched = self._latched[s]
-            if down and latched is not None and abs(p[0] - latched[0]) < FOOT_LATCH_TOLERANCE \
-                    and abs(p[1] - latched[1]) < FOOT_LATCH_TOLERANCE and abs(p[2] - latched[2]) < FOOT_LATCH_TOLERANCE:
-                p = latched.copy()  # a foot on the ground reports where it came to rest
+            latched = self._latched[s]  # (x, y, z [m], yaw [rad])
+            if down and latched is not None and float(np.abs(p - latched[:3]).max()) < FOOT_LATCH_TOLERANCE \
+                    and abs(yaw[s] - latched[3]) < FOOT_LATCH_YAW_TOLERANCE:
+                p = latched[:3].copy()  # a foot on the ground reports where it came to rest
+                yaw[s] = float(latched[3])
             elif down:
-                self._latched[s] = p.copy()
+                self._latched[s] = np.append(p, yaw[s])
             else:
                 self._latched[s] = None
             feet[s], vel[s], contact[s] = p, self._v6[3:].copy(), down
         return Estimate(d.subtree_com[self.base_id].copy(), d.subtree_linvel[self.base_id].copy(), feet, vel,
-                        contact, p_world_cop=self.zmp_actual.copy())
+                        contact, p_world_cop=self.zmp_actual.copy(), yaw_world_foot=yaw)
 
     # ---- actuation and physics ----------------------------------------------------------------------------
     def actuate(self, k: int, ctrl: np.ndarray) -> None:
