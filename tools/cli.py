@@ -18,9 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tools.scenario import ScenarioError, check_output_dir, load, run_length_limit
+from tools.scenario import PLANNERS, ScenarioError, check_output_dir, load, run_length_limit
 
-PLANNERS = ("foot_guided", "preview", "dcm")
 PROGRESS_AFTER = 2.0  # [s] of wall time before a run shows its progress bar
 PAPER_CASES = ("paper_case_1", "paper_case_2", "paper_case_3", "paper_case_4")
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
@@ -45,7 +44,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--out", type=Path, default=None, help="output folder (default runs/<scenario name>)")
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--duration", type=float, default=None, help="[s] override the run length")
-    r.add_argument("--planner", choices=PLANNERS, default="foot_guided")
+    r.add_argument("--planner", choices=PLANNERS, default=None, help="default: the scenario's (foot_guided)")
     r.add_argument("--no-recording", action="store_true")
     r.add_argument("--quiet", action="store_true")
     r.add_argument("--viewer", action="store_true", help="show the run live in MuJoCo's passive viewer")
@@ -156,7 +155,7 @@ class _Signals:
         return False
 
 
-def execute(sc, out: Path, planner: str = "foot_guided", seed: int = 0, duration: float | None = None,
+def execute(sc, out: Path, planner: str | None = None, seed: int = 0, duration: float | None = None,
             recording: bool = True, quiet: bool = True, viewer: bool = False, live=None, stop=None,
             signals: bool = True):
     """Run a scenario and write summary.json, loci.png and recording.rrd in `out` (also after a fall or an
@@ -165,6 +164,7 @@ def execute(sc, out: Path, planner: str = "foot_guided", seed: int = 0, duration
     from tools import figures, summary as summ
     from tools.loop import StopRequest, build, run
 
+    planner = planner if planner is not None else sc.planner
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise BadInput(f"--duration: must be a finite number of seconds > 0 (got {duration!r})")
     if duration is not None and duration > run_length_limit(sc.dt):

@@ -25,6 +25,7 @@ from controller.types import Footstep, WalkParams
 from models.robots import PROFILES
 from models.terrain import RANDOM_MIN_RISE, Block, Terrain, random_terrain
 
+PLANNERS = ("foot_guided", "dcm", "preview")  # the foot-guided law and the two baselines
 ROBOTS = tuple(sorted(PROFILES))  # every profile of models/: the point mass and the humanoids
 FULL_BODY = tuple(name for name in ROBOTS if PROFILES[name].is_full_body)
 DEFAULT_SOLE = SoleShape(0.09, 0.06, 0.04)
@@ -179,6 +180,7 @@ class Scenario:
     disturbances: tuple[Disturbance, ...] = field(default_factory=tuple)
     notes: str = ""
     model: ModelMismatch = ModelMismatch()
+    planner: str = "foot_guided"  # the ZMP planner (`--planner` overrides it)
 
     @property
     def is_point_mass(self) -> bool:
@@ -343,6 +345,7 @@ def parse(data: dict, path: Path) -> Scenario:
         top.fail("duration", f"must be <= {run_length_limit(dt):g} s at dt = {dt:g} s (at most {MAX_TICKS} "
                  f"ticks)", duration)
     notes = top.string("notes", default="")
+    planner = top.string("planner", PLANNERS, default="foot_guided")
     model = _model(path, top.raw("model"), point_mass)
 
     initial = _initial(path, top.raw("initial", {}), point_mass)
@@ -355,7 +358,8 @@ def parse(data: dict, path: Path) -> Scenario:
     disturbances = _disturbances(path, top.raw("disturbances", []), point_mass, dt)
     top.finish()
 
-    scenario = Scenario(path, name, robot, dt, duration, initial, sole, walk, terrain, disturbances, notes, model)
+    scenario = Scenario(path, name, robot, dt, duration, initial, sole, walk, terrain, disturbances, notes, model,
+                        planner)
     if duration is None and walk.steps is not None:
         check_run_length(scenario, len(walk.steps))
     check_footsteps(scenario, scenario.sole)  # a full-body run repeats it with its model's sole
