@@ -145,8 +145,12 @@ def test_argument_errors(tmp_path, capsys, monkeypatch):
 
 def test_shipped_sweeps_are_valid():
     counts = {p.stem: len(expand(load_sweep(p))) for p in sorted((SCENARIOS / "sweeps").glob("*.toml"))}
+    impulses = {f"{robot}_{direction}_impulse{planner}": 32 for robot in ("talos", "g1")
+                for direction in ("lateral", "sagittal") for planner in ("", "_dcm")}
     assert counts == {"g1_lateral_push": 18, "point_mass_push_samples": 40, "talos_forward_push": 18,
-                      "talos_lateral_push": 18, "talos_step_length": 16, "talos_step_timing": 20}
+                      "talos_lateral_push": 18, "talos_step_length": 16, "talos_step_timing": 20,
+                      "talos_random_terrain": 100, "g1_random_terrain": 100, "talos_mismatch": 30,
+                      "g1_mismatch": 30, **impulses}
 
 
 # ---- paths and expansion -------------------------------------------------------------------------------
