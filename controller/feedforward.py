@@ -59,31 +59,38 @@ class InverseDynamicsFeedForward:
             v = a = self._zero
         tau = pin.rnea(model, data, q, v, a)
         pin.computeJointJacobians(model, data, q)  # forward kinematics too (rnea does not fill data.oMi)
-        pin.updateFramePlacements(model, data)
-        sides = list(supports)
-        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        J = [pin.getFrameJacobian(model, data, self.frame_id[s], lwa) for s in sides]
-        if len(sides) == 1:
-            f = self._single_support_wrench(tau[:6], data.oMf[self.frame_id[sides[0]]].translation)
-            tau_joints = tau - J[0].T @ f
+        if len(supports) == 1:
+            (side,) = supports
+            fid = self.frame_id[side]
+            p = pin.updateFramePlacement(model, data, fid).translation
+            f = self._single_support_wrench(tau[:6], p)
+            tau -= pin.getFrameJacobian(model, data, fid, _LWA).T @ f
+            wrench = {side: f}
+            # COP of the wrench: force F = f[:3], moment about the origin M = f[3:] + p x F, on the plane z = p_z
+            fx, fy, fz, mx, my, _ = f.tolist()
+            px, py, pz = p.tolist()
+            Mx = mx + (py * fz - pz * fy)
+            My = my + (pz * fx - px * fz)
+            cop = _cop(fx, fy, fz, Mx, My, pz)
         else:
-            A = np.concatenate([J[0][:, :6].T, J[1][:, :6].T], axis=1)  # (6, 12): base rows of J_c^T
-            w = np.repeat([max(supports[s], MIN_SHARE) for s in sides], 6)
+            left, right = self.frame_id[Side.LEFT], self.frame_id[Side.RIGHT]
+            p_left = pin.updateFramePlacement(model, data, left).translation
+            p_right = pin.updateFramePlacement(model, data, right).translation
+            J_left = pin.getFrameJacobian(model, data, left, _LWA)
+            J_right = pin.getFrameJacobian(model, data, right, _LWA)
+            A = np.concatenate([J_left[:, :6].T, J_right[:, :6].T], axis=1)  # (6, 12): base rows of J_c^T
+            w = np.repeat([max(supports[Side.LEFT], MIN_SHARE), max(supports[Side.RIGHT], MIN_SHARE)], 6)
             f = w * (A.T @ np.linalg.solve((A * w) @ A.T, tau[:6]))
-            tau_joints = tau - J[0].T @ f[:6] - J[1].T @ f[6:]
-        wrench, F, M, h = {}, np.zeros(3), np.zeros(3), 0.0
-        for i, s in enumerate(sides):
-            fi = f[6 * i: 6 * i + 6]
-            p = data.oMf[self.frame_id[s]].translation
-            wrench[s] = fi
-            F += fi[:3]
-            M += fi[3:]
-            M[0] += p[1] * fi[2] - p[2] * fi[1]  # p x F
-            M[1] += p[2] * fi[0] - p[0] * fi[2]
-            M[2] += p[0] * fi[1] - p[1] * fi[0]
-            h += p[2]
-        cop = cop_on_plane(np.zeros(3), F, M, h / len(sides))
-        return FeedForward(tau_joints[self.actuator_v_index], wrench, cop)
+            tau -= J_left.T @ f[:6]
+            tau -= J_right.T @ f[6:]
+            wrench = {Side.LEFT: f[:6], Side.RIGHT: f[6:]}
+            fx, fy, fz, mx, my, _, gx, gy, gz, nx, ny, _ = f.tolist()
+            px, py, pz = p_left.tolist()
+            rx, ry, rz = p_right.tolist()
+            Mx = mx + (py * fz - pz * fy) + nx + (ry * gz - rz * gy)
+            My = my + (pz * fx - px * fz) + ny + (rz * gx - rx * gz)
+            cop = _cop(fx + gx, fy + gy, fz + gz, Mx, My, 0.5 * (pz + rz))
+        return FeedForward(tau[self.actuator_v_index], wrench, cop)
 
     def _single_support_wrench(self, tau_base: np.ndarray, p_foot: np.ndarray) -> np.ndarray:
         """The foot wrench [F, M about p_foot] (world axes) whose floating-base generalized force is tau_base.
@@ -93,7 +100,22 @@ class InverseDynamicsFeedForward:
         base = self.data.oMi[1]
         R = base.rotation
         F = R @ tau_base[:3]
-        r = p_foot - base.translation
-        M = R @ tau_base[3:] - np.array([r[1] * F[2] - r[2] * F[1], r[2] * F[0] - r[0] * F[2],
-                                         r[0] * F[1] - r[1] * F[0]])
-        return np.concatenate([F, M])
+        M = R @ tau_base[3:]
+        rx, ry, rz = (p_foot - base.translation).tolist()
+        fx, fy, fz = F.tolist()
+        f = np.empty(6)
+        f[:3] = F
+        f[3] = M[0] - (ry * fz - rz * fy)
+        f[4] = M[1] - (rz * fx - rx * fz)
+        f[5] = M[2] - (rx * fy - ry * fx)
+        return f
+
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def _cop(Fx: float, Fy: float, Fz: float, Mx: float, My: float, h: float) -> np.ndarray:
+    """`cop_on_plane` about the origin, on plain floats: (3,) [m], NaN when Fz <= 0."""
+    if Fz <= 1e-9:
+        return np.full(3, np.nan)
+    return np.array([(h * Fx - My) / Fz, (h * Fy + Mx) / Fz, h])
