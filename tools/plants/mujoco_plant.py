@@ -19,12 +19,13 @@ are counted as "edge contacts" (episodes), not falls.
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
 from controller.support import Side
 from controller.types import Estimate
-from controller.wrench import cop_on_plane
 from models.robots import FOOT_FRAMES, SOLE_GEOMS, RobotModel
 
 CONTACT_FRACTION = 0.08  # [-] of the robot weight: a foot carrying more is in contact
@@ -32,6 +33,8 @@ FALL_HEIGHT_FRACTION = 0.6  # [-] of the standing base height
 FOOT_LATCH_TOLERANCE = 2e-3  # [m] a foot in contact moving less than this reports its touchdown point
 FALL_CHECK_TICKS = 10  # the base height is checked every this many ticks (non-finite state: every tick)
 _NAN3 = np.full(3, np.nan)
+_SIDES = (Side.LEFT, Side.RIGHT)
+_OBJ_SITE = mujoco.mjtObj.mjOBJ_SITE
 
 
 class MujocoPlant:
@@ -74,6 +77,7 @@ class MujocoPlant:
         self._is_edge[self.edge_geoms] = True
         self._is_other = np.zeros(m.ngeom, dtype=bool)
         self._is_other[self.other_geoms] = True
+        self._watched = frozenset(self.edge_geoms.tolist()) | frozenset(self.other_geoms.tolist())
         self._ticks = 0
         self._v6 = np.zeros(6)
 
@@ -103,21 +107,28 @@ class MujocoPlant:
 
     def estimate(self) -> Estimate:
         """The measured state (after `sense`): COM of the base subtree, foot points, contacts, last COP."""
-        d = self.data
+        m, d, v6 = self.model, self.data, self._v6
         feet, vel, contact = {}, {}, {}
-        for s in Side:
-            p = d.site_xpos[self.site_id[s]].copy()
-            mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_SITE, self.site_id[s], self._v6, 0)
+        site_xpos = d.site_xpos
+        for s in _SIDES:
+            site = self.site_id[s]
+            p = site_xpos[site].copy()
+            mujoco.mj_objectVelocity(m, d, _OBJ_SITE, site, v6, 0)
             down = self.foot_load[s] > self.contact_threshold
             latched = self._latched[s]
-            if down and latched is not None and abs(p[0] - latched[0]) < FOOT_LATCH_TOLERANCE \
-                    and abs(p[1] - latched[1]) < FOOT_LATCH_TOLERANCE and abs(p[2] - latched[2]) < FOOT_LATCH_TOLERANCE:
-                p = latched.copy()  # a foot on the ground reports where it came to rest
+            if down and latched is not None:
+                x, y, z = p.tolist()
+                lx, ly, lz = latched.tolist()
+                if abs(x - lx) < FOOT_LATCH_TOLERANCE and abs(y - ly) < FOOT_LATCH_TOLERANCE \
+                        and abs(z - lz) < FOOT_LATCH_TOLERANCE:
+                    p = latched.copy()  # a foot on the ground reports where it came to rest
+                else:
+                    self._latched[s] = p.copy()
             elif down:
                 self._latched[s] = p.copy()
             else:
                 self._latched[s] = None
-            feet[s], vel[s], contact[s] = p, self._v6[3:].copy(), down
+            feet[s], vel[s], contact[s] = p, v6[3:].copy(), down
         return Estimate(d.subtree_com[self.base_id].copy(), d.subtree_linvel[self.base_id].copy(), feet, vel,
                         contact, p_world_cop=self.zmp_actual.copy())
 
@@ -126,6 +137,8 @@ class MujocoPlant:
         """Actuator targets [rad] (actuator order) and the pushes active at t = k dt (scenario time)."""
         d = self.data
         d.ctrl[:] = ctrl
+        if not self.pushes:  # xfrc_applied stays zero (mj_resetData)
+            return
         force = np.zeros(3)
         t = k * self.dt
         for push in self.pushes:
@@ -146,31 +159,42 @@ class MujocoPlant:
         self._measure_contacts()
 
     def _measure_contacts(self) -> None:
+        """Per-foot force and COP, and the total COP, from cfrc_ext (`controller.wrench.cop_on_plane`'s
+        formula on plain floats: ~1 us instead of ~3 us a call)."""
         m, d = self.model, self.data
         mujoco.mj_rnePostConstraint(m, d)
-        c = d.subtree_com[self.base_id]
-        F_total, M_total = np.zeros(3), np.zeros(3)
-        h, n = 0.0, 0
-        for s in Side:
-            wrench = d.cfrc_ext[self.ankle_id[s]]
-            F = wrench[3:].copy()
-            self.foot_force[s] = F
-            self.foot_load[s] = F[2]
-            if F[2] > self.contact_threshold:
-                z = d.site_xpos[self.site_id[s], 2]
-                self.foot_cop[s] = cop_on_plane(c, F, wrench[:3], z)
-                F_total += F
-                M_total += wrench[:3]
+        cx, cy, cz = d.subtree_com[self.base_id].tolist()
+        cfrc_ext, site_xpos = d.cfrc_ext, d.site_xpos
+        Fx = Fy = Fz = Mx = My = h = 0.0
+        n = 0
+        for s in _SIDES:
+            wrench = cfrc_ext[self.ankle_id[s]]
+            self.foot_force[s] = wrench[3:].copy()
+            mx, my, mz, fx, fy, fz = wrench.tolist()
+            self.foot_load[s] = fz
+            if fz > self.contact_threshold:
+                z = float(site_xpos[self.site_id[s], 2])
+                dz = z - cz
+                self.foot_cop[s] = np.array([cx + (dz * fx - my) / fz, cy + (dz * fy + mx) / fz, z])
+                Fx, Fy, Fz = Fx + fx, Fy + fy, Fz + fz
+                Mx, My = Mx + mx, My + my
                 h += z
                 n += 1
             else:
                 self.foot_cop[s] = _NAN3
-        self.zmp_actual = cop_on_plane(c, F_total, M_total, h / n) if n else _NAN3
+        if n and Fz > 1e-9:
+            h = h / n
+            dz = h - cz
+            self.zmp_actual = np.array([cx + (dz * Fx - My) / Fz, cy + (dz * Fy + Mx) / Fz, h])
+        else:
+            self.zmp_actual = _NAN3
         self._contact_geoms()
 
     def _contact_geoms(self) -> None:
         d = self.data
         geoms = d.contact.geom[: d.ncon]
+        if not self._edge_active and self._watched.isdisjoint(geoms.ravel().tolist()):
+            return  # only soles touch (the usual tick)
         edge = self._is_edge[geoms]
         if edge.any() or self._edge_active:
             active = set(geoms[edge].tolist())
@@ -187,7 +211,7 @@ class MujocoPlant:
     # ---- fall -------------------------------------------------------------------------------------------
     def fell(self) -> str | None:
         d = self.data
-        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+        if not math.isfinite(d.qpos.sum() + d.qvel.sum()):  # a NaN or inf anywhere (overflow needs ~1e308)
             return "non-finite state"
         if self._foreign_contact is not None:
             return f"{self._foreign_contact} touched the terrain"
