@@ -16,6 +16,7 @@ m_foot f_VT projected on the unit tangent, so that eq. 29 reads, dimensionally c
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -128,17 +129,21 @@ class ArcLengthPath:
         chords = np.diff(self.points, axis=0)
         norms = np.where(seg > 1e-12, seg, 1.0)[:, None]
         self._tangents = np.where(seg[:, None] > 1e-12, chords / norms, 0.0)
+        self._cumulative_list = self.cumulative.tolist()
+        self._point_list = self.points.tolist()
 
     def evaluate(self, s: float) -> tuple[np.ndarray, np.ndarray]:
         """(p_r(s) [m], unit tangent) at arc-length fraction s (clipped to [0, 1])."""
         if self.length <= 1e-12:
             return self.points[0].copy(), np.zeros(3)
         d = min(max(s, 0.0), 1.0) * self.length
-        i = min(int(np.searchsorted(self.cumulative, d, side="right")) - 1, len(self._tangents) - 1)
+        cumulative = self._cumulative_list  # bisect on a list: np.searchsorted costs ~1 us a call
+        i = min(bisect.bisect_right(cumulative, d) - 1, len(self._tangents) - 1)
         i = max(i, 0)
-        seg = self.cumulative[i + 1] - self.cumulative[i]
-        w = (d - self.cumulative[i]) / seg if seg > 1e-12 else 0.0
-        return self.points[i] + w * (self.points[i + 1] - self.points[i]), self._tangents[i]
+        seg = cumulative[i + 1] - cumulative[i]
+        w = (d - cumulative[i]) / seg if seg > 1e-12 else 0.0
+        (ax, ay, az), (bx, by, bz) = self._point_list[i], self._point_list[i + 1]
+        return np.array([ax + w * (bx - ax), ay + w * (by - ay), az + w * (bz - az)]), self._tangents[i]
 
     def sample(self, count: int) -> np.ndarray:
         return np.array([self.evaluate(s)[0] for s in np.linspace(0.0, 1.0, count)])
@@ -277,13 +282,17 @@ class VirtualTractor:
         acceleration f_VT used over it [m/s^2]. Before `start`, the reference is the foot held where it is.
         """
         st = self.state
-        p_foot = np.asarray(p_foot, dtype=float)
-        v_foot = np.asarray(v_foot, dtype=float)
         if not st.driving:
-            return p_foot.copy(), np.zeros(3), np.zeros(3)
+            return np.array(p_foot, dtype=float), np.zeros(3), np.zeros(3)
+        # Plain floats on the 3-vectors (the same elementwise arithmetic as numpy, ~3x cheaper at this size).
+        px, py, pz = np.asarray(p_foot, dtype=float).tolist()
+        vx, vy, vz = np.asarray(v_foot, dtype=float).tolist()
         T = max(remaining_time, self.min_time)
         aT = max(self.alpha * T, self.min_time)
-        f_vt = 6.0 / aT * ((self.position - p_foot) / aT - 2.0 * v_foot / 3.0)  # eq. 32
+        gain = 6.0 / aT
+        tx, ty, tz = self.position.tolist()
+        f_vt = np.array([gain * ((tx - px) / aT - 2.0 * vx / 3.0), gain * ((ty - py) / aT - 2.0 * vy / 3.0),
+                         gain * ((tz - pz) / aT - 2.0 * vz / 3.0)])  # eq. 32
         u_a = 6.0 / T * ((1.0 - st.s) / T - 2.0 * st.s_rate / 3.0)  # eq. 31
         reaction = 0.0
         if self.path.length > 1e-9:
@@ -296,8 +305,10 @@ class VirtualTractor:
         elif st.s < 0.0:
             st.s, st.s_rate = 0.0, max(st.s_rate, 0.0)
         self.position, self._tangent = self.path.evaluate(st.s)  # eq. 28
-        p_ref = p_foot + v_foot * dt + 0.5 * f_vt * dt * dt
-        v_ref = v_foot + f_vt * dt
+        fx, fy, fz = f_vt.tolist()
+        p_ref = np.array([px + vx * dt + 0.5 * fx * dt * dt, py + vy * dt + 0.5 * fy * dt * dt,
+                          pz + vz * dt + 0.5 * fz * dt * dt])
+        v_ref = np.array([vx + fx * dt, vy + fy * dt, vz + fz * dt])
         return p_ref, v_ref, f_vt
 
 

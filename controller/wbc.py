@@ -70,10 +70,13 @@ class ComReference:
 
     def step(self, zmp_xy: np.ndarray, zeta: float, dt: float) -> None:
         c, s = math.cosh(zeta * dt), math.sinh(zeta * dt)
-        dx = self.p[:2] - zmp_xy
-        v = self.v[:2].copy()
-        self.p[:2] = zmp_xy + dx * c + v * (s / zeta)
-        self.v[:2] = dx * (zeta * s) + v * c
+        px, py, _ = self.p.tolist()  # plain floats: the same arithmetic as on the (2,) arrays, ~3x cheaper
+        vx, vy, _ = self.v.tolist()
+        zx, zy = float(zmp_xy[0]), float(zmp_xy[1])
+        dx, dy = px - zx, py - zy
+        k, w = s / zeta, zeta * s
+        self.p[0], self.p[1] = zx + dx * c + vx * k, zy + dy * c + vy * k
+        self.v[0], self.v[1] = dx * w + vx * c, dy * w + vy * c
 
 
 class WholeBodyController:
@@ -230,7 +233,9 @@ class WholeBodyController:
             if w > 0.0 and cop is not None and cop[0] == cop[0]:  # not NaN
                 target = (1.0 - w) * target + w * cop[:2]
             self.eps += self._eps_alpha * (target - self._zmp_input - self.eps)
-            np.clip(self.eps, -p.zmp_compensation_max, p.zmp_compensation_max, out=self.eps)
+            bound = p.zmp_compensation_max  # np.clip costs ~4 us on a 2-vector
+            self.eps[0] = min(max(float(self.eps[0]), -bound), bound)
+            self.eps[1] = min(max(float(self.eps[1]), -bound), bound)
         ctrl = q[self.q_index] + self.kv_over_kp * dq[self.v_index] + ff.tau * self.inv_kp
         return JointTargets(ctrl, self.kp, self.kv, q, dq, ff, self.com.p.copy(), self.eps.copy())
 

@@ -8,7 +8,8 @@ The tick k (t = k dt from the plan start), in this order, each stage timed into 
     wbc        plant.write(k, cmd, est)        the plant's whole-body controller (full body: one placo IK
                                                step, inverse-dynamics feed-forward) -> actuator targets
     physics    plant.step(k)                   one tick of physics (and the contact wrenches -> COP)
-    log        trace row, plant signals, observations; every `CHUNK` ticks the observer (live recording)
+    log        trace row, plant signals, observations; every `CHUNK` ticks the observer (live recording);
+               the fall and end-of-run checks (so that `total` is the whole tick)
 
 A run ends when the plant falls, the controller cannot continue (`ControllerError`), a stop is requested
 (SIGINT / SIGTERM: `StopRequest`), the imposed duration is over, or `SETTLE_DURATION` after the plan is done.
@@ -31,7 +32,7 @@ from controller.types import ControllerError, EventKind, Phase, WalkParams
 from models.profile import Profile
 from models.robots import PROFILES, load_robot
 from tools.scenario import Scenario, ScenarioError
-from tools.trace import Trace
+from tools.trace import SIGNALS, Trace
 
 STAGES = ("estimate", "law", "swing", "wbc", "physics", "log", "total")
 # Preview control's ZMP reference shifts to the pivot over this fraction of each step (its double support).
@@ -202,11 +203,13 @@ def run(setup: Setup, progress=None, observer=None, stop: StopRequest | None = N
     observer(trace, walker) every CHUNK ticks and once at the end (live recording)."""
     sc, plant, walker, capacity = setup.scenario, setup.plant, setup.walker, setup.capacity
     trace = Trace(capacity, sc.dt, plant.trace_signals)
-    stage_ns = {name: np.zeros(capacity, dtype=np.int64) for name in STAGES + tuple(plant.stage_ns)}
+    plant_stages = tuple(plant.stage_ns)
+    ticks_ns = []  # one tuple a tick: STAGES then the plant's stages [ns]
     settled = _SettleClock(sc.dt, setup.until_settled)
     stop = stop if stop is not None else StopRequest()
     fall, stop_reason = None, None
     clock = time.perf_counter_ns
+    tick_ns, plant_ns = walker.tick_ns, plant.stage_ns
     wall0 = time.perf_counter()
     for k in range(capacity):
         if stop.reason is not None:
@@ -233,17 +236,14 @@ def run(setup: Setup, progress=None, observer=None, stop: StopRequest | None = N
             walker.record_event(k, kind, **data)
         if observer is not None and k % CHUNK == CHUNK - 1:
             observer(trace, walker)
-        t5 = clock()
-        law, swing = walker.tick_ns["law"], walker.tick_ns["swing"]
-        stage_ns["estimate"][k], stage_ns["law"][k], stage_ns["swing"][k] = t1 - t0, law, swing
-        stage_ns["wbc"][k], stage_ns["physics"][k], stage_ns["log"][k] = t3 - t2, t4 - t3, t5 - t4
-        stage_ns["total"][k] = t5 - t0
-        for name, ns in plant.stage_ns.items():
-            stage_ns[name][k] = ns
         if progress is not None and k % 100 == 0:
             progress(k, capacity)
         fall = plant.fell()
-        if fall is not None or settled.reached(k, walker):
+        end = fall is not None or settled.reached(k, walker)
+        t5 = clock()  # "log": everything after physics, the end-of-run checks included
+        ticks_ns.append((t1 - t0, tick_ns["law"], tick_ns["swing"], t3 - t2, t4 - t3, t5 - t4, t5 - t0,
+                         *plant_ns.values()))
+        if end:
             break
     wall = time.perf_counter() - wall0
     n = trace.n
@@ -258,7 +258,9 @@ def run(setup: Setup, progress=None, observer=None, stop: StopRequest | None = N
             stop_reason = "duration" if not setup.until_settled and not walker.done else "not_completed"
     if observer is not None:
         observer(trace, walker)
-    return RunResult(sc, setup.planner, setup.seed, trace, walker, plant, wall, {kk: v[:n] for kk, v in stage_ns.items()},
+    table = np.array(ticks_ns, dtype=np.int64).reshape(len(ticks_ns), len(STAGES) + len(plant_stages))
+    stage_ns = {name: table[:n, i].copy() for i, name in enumerate(STAGES + plant_stages)}
+    return RunResult(sc, setup.planner, setup.seed, trace, walker, plant, wall, stage_ns,
                      fall, stop_reason, at_rest, final_cp_inside, plant.summary(trace))
 
 
@@ -289,26 +291,30 @@ def final_state(est, walker: Walker) -> tuple[bool, bool]:
     return at_rest, bool(walker.support_region(est, None).contains(cp))
 
 
+_NAN3 = [math.nan] * 3
+
+
 def trace_tick(trace: Trace, est, cmd, zmp_actual) -> None:
-    """The signals every plant records (tools.trace.SIGNALS) into the current row; the caller advances.
-    Rows are written in place (one dict lookup a signal): this runs every tick of every plant."""
-    d, n = trace.data, trace.n
-    p, v = est.p_world_com, est.v_world_com
-    d["com"][n] = p
-    d["com_vel"][n] = v
-    cp = d["cp"][n]
-    cp[0], cp[1] = p[0] + v[0] / cmd.zeta, p[1] + v[1] / cmd.zeta
-    d["zmp_desired"][n] = cmd.zmp
-    d["zmp_actual"][n] = zmp_actual
-    d["com_acc_desired"][n] = cmd.com_acc
-    d["left_foot"][n] = est.p_world_foot[Side.LEFT]
-    d["right_foot"][n] = est.p_world_foot[Side.RIGHT]
-    if cmd.swing_p_ref is not None:
-        d["swing_ref"][n] = cmd.swing_p_ref
-    if cmd.tractor_point is not None:
-        d["tractor"][n] = cmd.tractor_point
-    d["zeta"][n] = cmd.zeta
-    d["remaining_time"][n] = cmd.remaining_time
-    d["zmp_outside"][n] = max(cmd.support.signed_distance(cmd.zmp), 0.0)
-    d["phase"][n] = cmd.phase.index
-    d["swing"][n] = -1 if cmd.swing_side is None else (0 if cmd.swing_side is Side.LEFT else 1)
+    """The signals every plant records (tools.trace.SIGNALS, in that order) into the current row, written at
+    once (one table write instead of one a signal: this runs every tick of every plant); the caller advances."""
+    p, v = est.p_world_com.tolist(), est.v_world_com.tolist()
+    zeta = cmd.zeta
+    swing = cmd.swing_side
+    row = p + v
+    row += (p[0] + v[0] / zeta, p[1] + v[1] / zeta)
+    row += cmd.zmp.tolist()
+    row += zmp_actual.tolist()
+    row += cmd.com_acc.tolist()
+    row += est.p_world_foot[Side.LEFT].tolist()
+    row += est.p_world_foot[Side.RIGHT].tolist()
+    row += _NAN3 if cmd.swing_p_ref is None else cmd.swing_p_ref.tolist()
+    row += _NAN3 if cmd.tractor_point is None else cmd.tractor_point.tolist()
+    row += (zeta, cmd.remaining_time, max(cmd.support.signed_distance(cmd.zmp), 0.0), cmd.phase.index,
+            -1 if swing is None else (0 if swing is Side.LEFT else 1))
+    trace.table[trace.n, :_SIGNALS_WIDTH] = row
+
+
+_SIGNALS_WIDTH = sum(SIGNALS.values())
+assert tuple(SIGNALS) == ("com", "com_vel", "cp", "zmp_desired", "zmp_actual", "com_acc_desired", "left_foot",
+                          "right_foot", "swing_ref", "tractor", "zeta", "remaining_time", "zmp_outside", "phase",
+                          "swing"), "trace_tick writes the signals in this order"

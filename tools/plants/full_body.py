@@ -25,7 +25,7 @@ from tools.plants.mujoco_plant import MujocoPlant
 SETTLE_BEFORE = 0.8  # [s] standing still before scenario time 0
 BODY_POSE_DECIMATION = 20  # ticks between two recorded link poses (50 Hz)
 SIGNALS = {"cop_left": 3, "cop_right": 3, "force_left": 3, "force_right": 3, "com_ref": 3, "zmp_model": 3,
-           "eps": 2, "push": 3}
+           "eps": 2, "push": 3}  # `record` writes them in this order
 
 
 @dataclass
@@ -108,15 +108,16 @@ class FullBodyPlant:
             self._viewer.tick()
 
     def record(self, trace) -> None:
-        d, n, mj, targets = trace.data, trace.n, self.mj, self._targets
-        d["cop_left"][n] = mj.foot_cop[Side.LEFT]
-        d["cop_right"][n] = mj.foot_cop[Side.RIGHT]
-        d["force_left"][n] = mj.foot_force[Side.LEFT]
-        d["force_right"][n] = mj.foot_force[Side.RIGHT]
-        d["com_ref"][n] = targets.p_world_com_ref
-        d["zmp_model"][n] = targets.ff.cop
-        d["eps"][n] = targets.eps
-        d["push"][n] = mj.data.xfrc_applied[mj.push_body_id, :3]
+        n, mj, targets = trace.n, self.mj, self._targets
+        row = mj.foot_cop[Side.LEFT].tolist()  # SIGNALS, in order, written as one row
+        row += mj.foot_cop[Side.RIGHT].tolist()
+        row += mj.foot_force[Side.LEFT].tolist()
+        row += mj.foot_force[Side.RIGHT].tolist()
+        row += targets.p_world_com_ref.tolist()
+        row += targets.ff.cop.tolist()
+        row += targets.eps.tolist()
+        row += mj.data.xfrc_applied[mj.push_body_id, :3].tolist()
+        trace.table[n, trace.row_slice("cop_left", "push")] = row
         if n % BODY_POSE_DECIMATION == 0:
             self.bodies.ticks.append(n)
             self.bodies.pos.append(mj.data.xpos.copy())
