@@ -90,6 +90,19 @@ def desired_zmp_zoh(cp, zeta, remaining_ticks: int, dt: float, p_pivot, p_landin
     return p_pivot + (a + 1.0) * (xi - a_minus_n * landing_rel) / (a - a_minus_n * a_minus_n * a)
 
 
+def desired_zmp_zoh_xy(cp_x: float, cp_y: float, zeta: float, remaining_ticks: int, dt: float,
+                       pivot_x: float, pivot_y: float, landing_x: float, landing_y: float) -> tuple[float, float]:
+    """`desired_zmp_zoh` on x-y plain floats (the walker's every tick): the same arithmetic in the same order,
+    so bit for bit the same result, without numpy's per-call cost on 2-vectors."""
+    if remaining_ticks < 1:
+        raise ValueError(f"remaining_ticks must be >= 1, got {remaining_ticks!r}")
+    a = math.exp(zeta * dt)
+    a_minus_n = a ** (-remaining_ticks)
+    den = a - a_minus_n * a_minus_n * a
+    return (pivot_x + (a + 1.0) * ((cp_x - pivot_x) - a_minus_n * (landing_x - pivot_x)) / den,
+            pivot_y + (a + 1.0) * ((cp_y - pivot_y) - a_minus_n * (landing_y - pivot_y)) / den)
+
+
 def zoh_zmp_for_time(cp, zeta, remaining_time: float, dt: float, p_pivot, p_landing):
     """`desired_zmp_zoh` for a remaining time [s] that need not be a whole number of ticks (used when
     searching extensions: the horizon is continuous there, N = T/dt). remaining_time may be an array (n,):

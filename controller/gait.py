@@ -262,13 +262,13 @@ class Walker:
         L / (e^(zeta T) - 1) and toward the next landing by W / (e^(zeta T) + 1), (L, W) the next step's x, y
         from this landing point (walks along x). Without the offset a narrow-soled robot begins every step
         with the ZMP demand near the outer sole edge."""
-        target = np.asarray(step.p_world, dtype=float)[:2]
         following = self.step_index + 1
         if not self.params.cp_offset or following >= len(self.steps):
-            return target
-        rel = np.asarray(self.steps[following].p_world, dtype=float)[:2] - target
+            return np.asarray(step.p_world, dtype=float)[:2]
+        x, y = float(step.p_world[0]), float(step.p_world[1])  # plain floats: same arithmetic, ~3x cheaper
+        nx, ny = float(self.steps[following].p_world[0]), float(self.steps[following].p_world[1])
         growth = math.exp(zeta * self.params.step_duration)
-        return target + np.array([rel[0] / (growth - 1.0), rel[1] / (growth + 1.0)])
+        return np.array([x + (nx - x) / (growth - 1.0), y + (ny - y) / (growth + 1.0)])
 
     def _extend(self, k, ctx, zmp, com_acc, region, outside):
         """Sec. II-C: lengthen the remaining time until the desired ZMP lies inside the region."""

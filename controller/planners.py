@@ -39,8 +39,15 @@ class FootGuidedPlanner:
     extends = True
 
     def desired(self, ctx: StepContext) -> tuple[np.ndarray, np.ndarray]:
-        zmp = foot_guided.desired_zmp_zoh(ctx.cp, ctx.zeta, ctx.remaining_ticks, ctx.dt, ctx.p_pivot, ctx.p_landing)
-        return zmp, foot_guided.com_acceleration(ctx.p_com, zmp, ctx.zeta)
+        zeta = ctx.zeta  # plain floats (this runs every tick): the arithmetic of ctx.cp and com_acceleration
+        px, py = np.asarray(ctx.p_com, dtype=float).tolist()
+        vx, vy = np.asarray(ctx.v_com, dtype=float).tolist()
+        pivot_x, pivot_y = np.asarray(ctx.p_pivot, dtype=float).tolist()
+        landing_x, landing_y = np.asarray(ctx.p_landing, dtype=float).tolist()
+        zx, zy = foot_guided.desired_zmp_zoh_xy(px + vx / zeta, py + vy / zeta, zeta, ctx.remaining_ticks, ctx.dt,
+                                                pivot_x, pivot_y, landing_x, landing_y)
+        k = zeta * zeta
+        return np.array([zx, zy]), np.array([k * (px - zx), k * (py - zy)])
 
     def may_lift_off(self, ctx: StepContext, pivot_sole) -> bool:
         """Lift-off needs only the desired ZMP inside the pivot sole (checked by the walker)."""

@@ -93,7 +93,7 @@ class SupportRegion:
     @classmethod
     def of_soles(cls, sole: SoleShape, points_world: list[np.ndarray]) -> "SupportRegion":
         """The convex hull of the soles at these nominal points (cached: feet on the ground do not move)."""
-        return _hull_of_soles(sole, tuple(tuple(float(c) for c in p[:2]) for p in points_world))
+        return _hull_of_soles(sole, tuple((float(p[0]), float(p[1])) for p in points_world))
 
     def signed_distance(self, p_xy: np.ndarray) -> float:
         """[m] > 0 outside (Euclidean distance to the polygon), <= 0 inside (minus the depth to the nearest edge)."""

@@ -171,9 +171,11 @@ class WholeBodyController:
 
     def _swing_step(self, a_ref: np.ndarray) -> None:
         """The swing reference state, integrated from the traction f_VT [m/s^2] over one tick."""
-        dt = self.dt
-        self._p_swing += (self._v_swing + (0.5 * dt) * a_ref) * dt
-        self._v_swing += a_ref * dt
+        dt, h = self.dt, 0.5 * self.dt
+        (px, py, pz), (vx, vy, vz) = self._p_swing.tolist(), self._v_swing.tolist()  # floats: same arithmetic
+        ax, ay, az = np.asarray(a_ref, dtype=float).tolist()
+        self._p_swing[:] = (px + (vx + h * ax) * dt, py + (vy + h * ay) * dt, pz + (vz + h * az) * dt)
+        self._v_swing[:] = (vx + ax * dt, vy + ay * dt, vz + az * dt)
         T = self.foot_target[self.swing]
         T[:3, 3] = self._p_swing
         self.foot_task[self.swing].T_world_frame = T
