@@ -62,16 +62,17 @@ class PointMassPlant:
         down = [p for s, p in self.p_foot.items() if self.contact[s]]
         return SupportRegion.of_soles(self.sole, down)
 
-    def _zmp_disturbance(self, t: float) -> np.ndarray:
-        delta = np.zeros(2)
+    def _zmp_disturbance(self, t: float) -> tuple[float, float]:
+        dx = dy = 0.0
         for i, d in enumerate(self.disturbances):
             if d.kind == "zmp_offset" and d.active(t):
-                delta += d.offset
+                dx, dy = dx + float(d.offset[0]), dy + float(d.offset[1])
             elif d.kind == "zmp_noise":
                 draw = self._noise_rng[i].uniform(-1.0, 1.0, 2)  # drawn every tick, used while active
                 if d.active(t):
-                    delta += np.asarray(d.amplitude) * draw
-        return delta
+                    ax, ay = np.asarray(d.amplitude, dtype=float).tolist()
+                    dx, dy = dx + ax * float(draw[0]), dy + ay * float(draw[1])
+        return dx, dy
 
     def _push(self, t: float) -> np.ndarray:
         force = np.zeros(3)
@@ -84,31 +85,47 @@ class PointMassPlant:
         self._command = command
 
     def step(self, k: int) -> None:
-        """Advance one tick [k dt, (k+1) dt) under the last command."""
+        """Advance one tick [k dt, (k+1) dt) under the last command (plain floats on the x-y state: the same
+        arithmetic as on 2-vectors, without numpy's per-call cost)."""
         command = self._command
         t = k * self.dt
         self._move_feet(command)
         support = self.support()
-        zmp = support.closest_point(command.zmp[:2] + self._zmp_disturbance(t))
-        ground = max(p[2] for s, p in self.p_foot.items() if self.contact[s])
-        zeta = math.sqrt(self.gravity / (self.p_com[2] - ground))  # eq. 3, over the support ground
-        self.force = self._push(t)
-        zmp_effective = zmp - self.force[:2] / (self.mass * zeta * zeta)
+        dx, dy = self._zmp_disturbance(t) if self.disturbances else (0.0, 0.0)
+        zmp = support.closest_point(np.array([float(command.zmp[0]) + dx, float(command.zmp[1]) + dy]))
+        zx, zy = zmp.tolist()
+        left, right = self.p_foot[Side.LEFT], self.p_foot[Side.RIGHT]
+        if self.contact[Side.LEFT] and self.contact[Side.RIGHT]:
+            ground = max(float(left[2]), float(right[2]))
+        else:
+            ground = float(left[2]) if self.contact[Side.LEFT] else float(right[2])
+        px, py, pz = self.p_com.tolist()
+        vx, vy, vz = self.v_com.tolist()
+        zeta = math.sqrt(self.gravity / (pz - ground))  # eq. 3, over the support ground
+        if self.disturbances:
+            self.force = self._push(t)
+            fx, fy = float(self.force[0]), float(self.force[1])
+        else:
+            fx = fy = 0.0
+        shift = self.mass * zeta * zeta
+        ex, ey = zx - fx / shift, zy - fy / shift  # the effective ZMP of COM-ZMP dynamics plus the push
         c, s = math.cosh(zeta * self.dt), math.sinh(zeta * self.dt)
-        dx = self.p_com[:2] - zmp_effective
-        v = self.v_com[:2]
-        self.p_com[:2] = zmp_effective + dx * c + v * (s / zeta)
-        self.v_com[:2] = dx * (zeta * s) + v * c
-        self.a_com[:2] = zeta * zeta * (self.p_com[:2] - zmp_effective)
+        k_v, k_p = s / zeta, zeta * s
+        dx, dy = px - ex, py - ey
+        px, py = ex + dx * c + vx * k_v, ey + dy * c + vy * k_v
+        self.p_com[0], self.p_com[1] = px, py
+        self.v_com[0], self.v_com[1] = dx * k_p + vx * c, dy * k_p + vy * c
+        zz = zeta * zeta
+        self.a_com[0], self.a_com[1] = zz * (px - ex), zz * (py - ey)
         # The COM height follows the ground under the support feet, critically damped (time constant
         # HEIGHT_TIME_CONSTANT), so that zeta changes smoothly on stairs.
         w = 1.0 / HEIGHT_TIME_CONSTANT
-        e = self.p_com[2] - (ground + self.com_height)
-        e_rate = self.v_com[2]
+        e = pz - (ground + self.com_height)
+        e_rate = vz
         decay = math.exp(-w * self.dt)
         self.p_com[2] = ground + self.com_height + (e + (e_rate + w * e) * self.dt) * decay
         self.v_com[2] = (e_rate - w * (e_rate + w * e) * self.dt) * decay
-        self.zmp_actual = np.array([zmp[0], zmp[1], ground])
+        self.zmp_actual = np.array([zx, zy, ground])
 
     def _move_feet(self, command: Command) -> None:
         swing = command.swing_side if command.phase is Phase.SINGLE_SUPPORT else None
@@ -125,7 +142,7 @@ class PointMassPlant:
 
     def fell(self) -> str | None:
         """A fall reason, or None: a non-finite state, or the COM leaning past 45 deg off its support."""
-        if not (np.all(np.isfinite(self.p_com)) and np.all(np.isfinite(self.v_com))):
+        if not math.isfinite(float(self.p_com.sum()) + float(self.v_com.sum())):
             return "non-finite state"
         lean = self.support().signed_distance(self.p_com[:2])
         if lean > self.com_height:
