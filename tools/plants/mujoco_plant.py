@@ -77,9 +77,10 @@ class MujocoPlant:
         self._is_edge[self.edge_geoms] = True
         self._is_other = np.zeros(m.ngeom, dtype=bool)
         self._is_other[self.other_geoms] = True
+        self._site_pair = np.array([self.site_id[s] for s in _SIDES])
+        self._ankle_pair = np.array([self.ankle_id[s] for s in _SIDES])
         self._watched = frozenset(self.edge_geoms.tolist()) | frozenset(self.other_geoms.tolist())
         self._ticks = 0
-        self._v6 = np.zeros(6)
 
     # ---- state ------------------------------------------------------------------------------------------
     def reset(self, qpos: np.ndarray) -> None:
@@ -107,13 +108,14 @@ class MujocoPlant:
 
     def estimate(self) -> Estimate:
         """The measured state (after `sense`): COM of the base subtree, foot points, contacts, last COP."""
-        m, d, v6 = self.model, self.data, self._v6
+        m, d = self.model, self.data
+        points = d.site_xpos[self._site_pair]  # (2, 3), a copy: both feet in one call
+        twists = np.empty((2, 6))  # [angular, linear] of each foot site, world axes
         feet, vel, contact = {}, {}, {}
-        site_xpos = d.site_xpos
-        for s in _SIDES:
-            site = self.site_id[s]
-            p = site_xpos[site].copy()
-            mujoco.mj_objectVelocity(m, d, _OBJ_SITE, site, v6, 0)
+        for i, s in enumerate(_SIDES):
+            site = self._site_pair[i]
+            p = points[i]
+            mujoco.mj_objectVelocity(m, d, _OBJ_SITE, site, twists[i], 0)
             down = self.foot_load[s] > self.contact_threshold
             latched = self._latched[s]
             if down and latched is not None:
@@ -128,7 +130,7 @@ class MujocoPlant:
                 self._latched[s] = p.copy()
             else:
                 self._latched[s] = None
-            feet[s], vel[s], contact[s] = p, v6[3:].copy(), down
+            feet[s], vel[s], contact[s] = p, twists[i, 3:], down
         return Estimate(d.subtree_com[self.base_id].copy(), d.subtree_linvel[self.base_id].copy(), feet, vel,
                         contact, p_world_cop=self.zmp_actual.copy())
 
@@ -164,16 +166,16 @@ class MujocoPlant:
         m, d = self.model, self.data
         mujoco.mj_rnePostConstraint(m, d)
         cx, cy, cz = d.subtree_com[self.base_id].tolist()
-        cfrc_ext, site_xpos = d.cfrc_ext, d.site_xpos
+        wrenches = d.cfrc_ext[self._ankle_pair]  # (2, 6) [moment, force], a copy
+        heights = d.site_xpos[self._site_pair, 2].tolist()
         Fx = Fy = Fz = Mx = My = h = 0.0
         n = 0
-        for s in _SIDES:
-            wrench = cfrc_ext[self.ankle_id[s]]
-            self.foot_force[s] = wrench[3:].copy()
-            mx, my, mz, fx, fy, fz = wrench.tolist()
+        for i, (mx, my, _, fx, fy, fz) in enumerate(wrenches.tolist()):
+            s = _SIDES[i]
+            self.foot_force[s] = wrenches[i, 3:]
             self.foot_load[s] = fz
             if fz > self.contact_threshold:
-                z = float(site_xpos[self.site_id[s], 2])
+                z = heights[i]
                 dz = z - cz
                 self.foot_cop[s] = np.array([cx + (dz * fx - my) / fz, cy + (dz * fy + mx) / fz, z])
                 Fx, Fy, Fz = Fx + fx, Fy + fy, Fz + fz
