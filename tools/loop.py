@@ -234,8 +234,10 @@ def run(setup: Setup, progress=None, observer=None, stop: StopRequest | None = N
         trace.advance()
         for kind, data in plant.observations():
             walker.record_event(k, kind, **data)
-        if observer is not None and k % CHUNK == CHUNK - 1:
-            observer(trace, walker)
+        if k % CHUNK == CHUNK - 1:
+            fill_zmp_outside(trace)
+            if observer is not None:
+                observer(trace, walker)
         if progress is not None and k % 100 == 0:
             progress(k, capacity)
         fall = plant.fell()
@@ -246,6 +248,7 @@ def run(setup: Setup, progress=None, observer=None, stop: StopRequest | None = N
         if end:
             break
     wall = time.perf_counter() - wall0
+    fill_zmp_outside(trace)
     n = trace.n
     at_rest, final_cp_inside = final_state(plant.read(), walker)
     if fall is not None:
@@ -309,9 +312,36 @@ def trace_tick(trace: Trace, est, cmd, zmp_actual) -> None:
     row += est.p_world_foot[Side.RIGHT].tolist()
     row += _NAN3 if cmd.swing_p_ref is None else cmd.swing_p_ref.tolist()
     row += _NAN3 if cmd.tractor_point is None else cmd.tractor_point.tolist()
-    row += (zeta, cmd.remaining_time, max(cmd.support.signed_distance(cmd.zmp), 0.0), cmd.phase.index,
+    row += (zeta, cmd.remaining_time, math.nan, cmd.phase.index,  # zmp_outside: fill_zmp_outside
             -1 if swing is None else (0 if swing is Side.LEFT else 1))
     trace.table[trace.n, :_SIGNALS_WIDTH] = row
+    trace.regions.append(cmd.support)
+
+
+def fill_zmp_outside(trace: Trace) -> None:
+    """The `zmp_outside` signal (how far the desired ZMP lies outside the support region in force [m], 0
+    inside) of the rows traced since the last call, in batches: one vectorised inside test per run of ticks
+    under the same region (regions are cached objects), `signed_distance` only for the ticks not surely inside.
+    The same values as computing it every tick, at a fraction of the cost."""
+    regions, first = trace.regions, trace.n - len(trace.regions)
+    if not regions:
+        return
+    zmp = trace.data["zmp_desired"]
+    out = trace.data["zmp_outside"]
+    start = 0
+    for i in range(1, len(regions) + 1):
+        if i < len(regions) and regions[i] is regions[start]:
+            continue
+        region, rows = regions[start], slice(first + start, first + i)
+        inside = region.contains_many(zmp[rows, :2], margin=_SURELY_INSIDE)
+        out[rows, 0] = 0.0
+        for j in np.flatnonzero(~inside):
+            out[first + start + j, 0] = max(region.signed_distance(zmp[first + start + j]), 0.0)
+        start = i
+    regions.clear()
+
+
+_SURELY_INSIDE = 1e-12  # [m] deeper than this inside, rounding cannot put a point outside
 
 
 _SIGNALS_WIDTH = sum(SIGNALS.values())

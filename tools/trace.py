@@ -32,6 +32,7 @@ class Trace:
             self.columns[name] = (start, start + w)
             start += w
         self.data = {name: self.table[:, a:b] for name, (a, b) in self.columns.items()}
+        self.regions: list = []  # support regions of the rows whose zmp_outside is still to be filled
 
     def row_slice(self, first: str, last: str) -> slice:
         """The table columns from signal `first` to signal `last` (both included, in `widths` order)."""
