@@ -40,7 +40,10 @@ STAGES = ("estimate", "law", "swing", "wbc", "physics", "log", "total")
 PREVIEW_DOUBLE_SUPPORT_FRACTION = 0.35
 SETTLE_DURATION = 2.0  # [s] after the plan is done, when the scenario gives no duration
 REST_SPEED = 0.01  # [m/s] COM speed under which the robot is at rest
-CHUNK = 100  # ticks between two calls of the observer (a live recording sends its columns then)
+# Ticks between two calls of the observer (a live recording sends its columns then). A call costs ~25 ms
+# whatever its rows (rerun's per-call cost: ~60 send_columns): every 100 ticks that was 250 us a tick, more
+# than the tick itself; every 1000 (1 s simulated, a few updates a second in a live viewer) ~25 us.
+CHUNK = 1000
 MAX_TICKS = 10_000_000  # a run longer than this (2.8 h at 1 ms) is refused before anything is allocated
 
 
