@@ -1,10 +1,14 @@
-"""`footguided bench`: medians of the law, of one preview-control step, of a whole point-mass tick, the
-point-mass real-time factor, and per robot a full-body 10-step walk (recording on): per-stage medians and p99
-and the ratio of the tick to a bare mj_step of the same standing model. A benchmark, not a test."""
+"""`footguided bench`: medians of the law, of one preview-control step, of a whole point-mass tick (per stage
+too), the point-mass real-time factor, and per robot a full-body 10-step walk (recording on): per-stage medians
+and p99 and the ratio of the tick to a bare mj_step of the same standing model, measured in the same run.
+Real-time factors are given on the wall clock and on the process's CPU time (what one core spends: on a loaded
+machine the wall clock also counts the time other processes had the core). A benchmark, not a test; the load
+average is printed first, since every figure depends on it."""
 
 from __future__ import annotations
 
 import math
+import os
 import time
 from pathlib import Path
 
@@ -44,19 +48,34 @@ def main(repeat: int = 20000, robots=("talos", "g1")) -> int:
     from tools.loop import run_scenario
     from tools.scenario import load
 
-    ticks, rtf = [], []
+    ticks, rtf, cpu_rtf, stages = [], [], [], []
     for _ in range(5):
+        c0 = time.process_time()
         r = run_scenario(load(SCENARIOS / "paper_case_1.toml"))
+        cpu = time.process_time() - c0
         ticks.append(np.median(r.stage_ns["total"]) / 1e3)
         rtf.append(r.trace.n * r.scenario.dt / r.wall_time)
+        cpu_rtf.append(r.trace.n * r.scenario.dt / cpu)
+        stages.append({name: np.median(ns) / 1e3 for name, ns in r.stage_ns.items()})
     rows.append(("point-mass tick, whole (paper case I)", float(np.median(ticks))))
+    print(f"load average (1, 5, 15 min): {', '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
     print(f"{'what':42s} {'median [us]':>12s}")
     for name, us in rows:
         print(f"{name:42s} {us:12.2f}")
-    print(f"point-mass real-time factor (paper case I, median of 5 runs): {np.median(rtf):.1f}x")
+    print("point-mass tick per stage (median of 5 runs' medians) [us]: " +
+          ", ".join(f"{name} {np.median([st[name] for st in stages]):.1f}" for name in stages[0]))
+    print(f"point-mass real-time factor (paper case I, median of 5 runs): {np.median(rtf):.1f}x wall clock, "
+          f"{np.median(cpu_rtf):.1f}x CPU time (targets: tick <= {POINT_MASS_TICK_TARGET_US:.0f} us, "
+          f">= {POINT_MASS_RTF_TARGET:.0f}x)")
     for robot in robots:
         full_body(SCENARIOS / f"{robot}_flat.toml")
     return 0
+
+
+POINT_MASS_TICK_TARGET_US = 20.0
+POINT_MASS_RTF_TARGET = 50.0
+FULL_BODY_RATIO_TARGET = 3.5  # tick / bare mj_step
+FULL_BODY_RTF_TARGET = 8.0
 
 
 def bare_step_us(model, data, repeat: int = 3000) -> float:
@@ -97,8 +116,10 @@ def full_body(path: Path) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         rec = Recording([rr.FileSink(str(Path(tmp) / "bench.rrd"))], "bench", sc.terrain, setup.walker.params.sole,
                         RobotEntities(setup.plant.model, setup.plant.bodies))
+        c0 = time.process_time()
         result = run(setup, observer=rec)
         rec.close(result)
+        cpu = time.process_time() - c0
     setup.plant.close()
     print(f"\n{sc.name}: {len(result.walker.landings)} steps, completed {result.completed}, "
           f"{result.trace.n} ticks, recording on")
@@ -106,5 +127,7 @@ def full_body(path: Path) -> None:
     for name, ns in result.stage_ns.items():
         print(f"{name:14s} {np.median(ns) / 1e3:12.2f} {np.percentile(ns, 99) / 1e3:10.2f}")
     tick = float(np.median(result.stage_ns["total"])) / 1e3
-    print(f"bare mj_step of the standing model: {floor:.2f} us; tick / mj_step = {tick / floor:.2f}; "
-          f"real-time factor of the loop {result.trace.n * sc.dt / result.wall_time:.1f}x")
+    simulated = result.trace.n * sc.dt
+    print(f"bare mj_step of the standing model: {floor:.2f} us; tick / mj_step = {tick / floor:.2f} "
+          f"(target <= {FULL_BODY_RATIO_TARGET}); real-time factor of the loop {simulated / result.wall_time:.1f}x "
+          f"wall clock, {simulated / cpu:.1f}x CPU time, recording included (target >= {FULL_BODY_RTF_TARGET:.0f}x)")

@@ -48,6 +48,7 @@ class PointMassPlant:
         self.force = np.zeros(3)
         self.stage_ns: dict[str, int] = {}
         self._command: Command | None = None
+        self._point_on_sole = 0.0 <= sole.heel_to_point <= sole.length  # the foot point lies in its sole
 
     def start(self) -> None:
         """The scenario's initial state is the state at tick 0: nothing to settle."""
@@ -144,6 +145,13 @@ class PointMassPlant:
         """A fall reason, or None: a non-finite state, or the COM leaning past 45 deg off its support."""
         if not math.isfinite(float(self.p_com.sum()) + float(self.v_com.sum())):
             return "non-finite state"
+        # The support polygon holds every support foot point: the COM within com_height of one cannot lean
+        # further than that (the exact distance is needed only beyond).
+        px, py = float(self.p_com[0]), float(self.p_com[1])
+        for side in (Side.LEFT, Side.RIGHT) if self._point_on_sole else ():
+            foot = self.p_foot[side]
+            if self.contact[side] and math.hypot(px - float(foot[0]), py - float(foot[1])) <= self.com_height:
+                return None
         lean = self.support().signed_distance(self.p_com[:2])
         if lean > self.com_height:
             return f"COM {lean:.2f} m outside the support region (more than its height)"
