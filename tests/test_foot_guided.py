@@ -134,3 +134,16 @@ def test_duration_extension_reports_when_nothing_fits():
     cp = np.array([0.2, 0.0])  # 2 xi stays far outside for every T
     zmp_of_T = lambda T: fg.desired_zmp(cp, 0.0, ZETA, T, np.zeros(2), np.array([0.3, 0.1]))
     assert fg.extended_duration(zmp_of_T, region, 0.3) is None
+
+
+def test_float_form_of_the_zoh_law_is_bit_identical_to_the_array_form():
+    """The walker's plain-float law (desired_zmp_zoh_xy) is the array law, bit for bit."""
+    rng = np.random.default_rng(11)
+    for _ in range(2000):
+        cp, pivot, landing = rng.uniform(-0.3, 0.3, 2), rng.uniform(-0.2, 0.2, 2), rng.uniform(-0.4, 0.4, 2)
+        zeta, n, dt = float(rng.uniform(3.0, 8.0)), int(rng.integers(1, 3000)), float(rng.choice([1e-3, 5e-4]))
+        expected = fg.desired_zmp_zoh(cp, zeta, n, dt, pivot, landing)
+        got = fg.desired_zmp_zoh_xy(cp[0], cp[1], zeta, n, dt, pivot[0], pivot[1], landing[0], landing[1])
+        assert got == tuple(expected.tolist())
+    with pytest.raises(ValueError, match="remaining_ticks"):
+        fg.desired_zmp_zoh_xy(0.0, 0.0, ZETA, 0, 1e-3, 0.0, 0.0, 0.1, 0.0)

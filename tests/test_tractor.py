@@ -104,3 +104,33 @@ def test_vectorised_sampling_equals_pointwise_evaluation():
     curve = NurbsCurve(rng.normal(size=(7, 3)), np.array([1.0, 3.0, 1.0, 0.7, 1.0, 3.0, 1.0]))
     pointwise = np.array([curve.evaluate(s)[0] for s in np.linspace(0.0, 1.0, 101)])
     assert np.allclose(curve.sample(101), pointwise, atol=1e-12)
+
+
+def test_tractor_step_is_the_numpy_form_of_eqs_29_32():
+    """The float form of the tractor's step and of the arc-length lookup equal the array expressions of eqs.
+    29-32 and the linear interpolation of the tabulated path, bit for bit, over a whole towed swing."""
+    path = swing_path(np.array([0.0, 0.1, 0.0]), np.array([0.25, 0.12, 0.0]), None, 0.05)
+    tractor = VirtualTractor(path, 1.0, 2.0 / 3.0)
+    tractor.start()
+    p, v = np.array([0.0, 0.1, 0.0]), np.zeros(3)
+    s, s_rate, position, tangent = 0.0, 0.0, path.points[0].copy(), path._tangents[0]
+    dt, T = 1e-3, 0.6
+    for k in range(600):
+        remaining = T - k * dt
+        Tc = max(remaining, tractor.min_time)
+        aT = max(tractor.alpha * Tc, tractor.min_time)
+        f_vt = 6.0 / aT * ((position - p) / aT - 2.0 * v / 3.0)
+        u_a = 6.0 / Tc * ((1.0 - s) / Tc - 2.0 * s_rate / 3.0)
+        s_acc = u_a - tractor.foot_mass / tractor.mass * float(f_vt @ tangent) / path.length
+        s, s_rate = s + (s_rate * dt + 0.5 * s_acc * dt * dt), s_rate + s_acc * dt
+        s, s_rate = (1.0, min(s_rate, 0.0)) if s >= 1.0 else ((0.0, max(s_rate, 0.0)) if s < 0.0 else (s, s_rate))
+        d = s * path.length
+        i = max(min(int(np.searchsorted(path.cumulative, d, side="right")) - 1, len(path._tangents) - 1), 0)
+        seg = path.cumulative[i + 1] - path.cumulative[i]
+        w = (d - path.cumulative[i]) / seg if seg > 1e-12 else 0.0
+        position, tangent = path.points[i] + w * (path.points[i + 1] - path.points[i]), path._tangents[i]
+        p_ref, v_ref, a_ref = tractor.step(remaining, dt, p, v)
+        assert p_ref.tolist() == (p + v * dt + 0.5 * f_vt * dt * dt).tolist()
+        assert v_ref.tolist() == (v + f_vt * dt).tolist() and a_ref.tolist() == f_vt.tolist()
+        assert tractor.position.tolist() == position.tolist() and tractor.state.s == s
+        p, v = p_ref, v_ref
