@@ -98,6 +98,15 @@ def bare_step_us(model, data, repeat: int = 3000) -> float:
     return float(np.median(samples)) / 1e3
 
 
+def _copy_state(model, data):
+    """A fresh MjData holding data's qpos, qvel and ctrl (the standing state, kept for the floor)."""
+    import mujoco
+
+    d = mujoco.MjData(model)
+    d.qpos[:], d.qvel[:], d.ctrl[:] = data.qpos, data.qvel, data.ctrl
+    return d
+
+
 def full_body(path: Path) -> None:
     """A full-body walk with its recording written (to a temporary file): per-stage median and p99 of the tick,
     and the ratio of the tick to a bare mj_step of the same standing model, measured in the same process."""
@@ -112,7 +121,8 @@ def full_body(path: Path) -> None:
 
     sc = load(path)
     setup = build(sc)
-    floor = bare_step_us(setup.plant.model, setup.plant.mj.data)
+    standing = _copy_state(setup.plant.model, setup.plant.mj.data)
+    floor_before = bare_step_us(setup.plant.model, standing)
     with tempfile.TemporaryDirectory() as tmp:
         rec = Recording([rr.FileSink(str(Path(tmp) / "bench.rrd"))], "bench", sc.terrain, setup.walker.params.sole,
                         RobotEntities(setup.plant.model, setup.plant.bodies))
@@ -121,6 +131,9 @@ def full_body(path: Path) -> None:
         rec.close(result)
         cpu = time.process_time() - c0
     setup.plant.close()
+    # The load of a shared machine drifts over a run: the floor is sampled before and after the walk.
+    floor_after = bare_step_us(setup.plant.model, standing)
+    floor = 0.5 * (floor_before + floor_after)
     print(f"\n{sc.name}: {len(result.walker.landings)} steps, completed {result.completed}, "
           f"{result.trace.n} ticks, recording on")
     print(f"{'stage':14s} {'median [us]':>12s} {'p99 [us]':>10s}")
@@ -128,6 +141,7 @@ def full_body(path: Path) -> None:
         print(f"{name:14s} {np.median(ns) / 1e3:12.2f} {np.percentile(ns, 99) / 1e3:10.2f}")
     tick = float(np.median(result.stage_ns["total"])) / 1e3
     simulated = result.trace.n * sc.dt
-    print(f"bare mj_step of the standing model: {floor:.2f} us; tick / mj_step = {tick / floor:.2f} "
+    print(f"bare mj_step of the standing model: {floor:.2f} us (before the walk {floor_before:.2f}, after "
+          f"{floor_after:.2f}); tick / mj_step = {tick / floor:.2f} "
           f"(target <= {FULL_BODY_RATIO_TARGET}); real-time factor of the loop {simulated / result.wall_time:.1f}x "
           f"wall clock, {simulated / cpu:.1f}x CPU time, recording included (target >= {FULL_BODY_RTF_TARGET:.0f}x)")
