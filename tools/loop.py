@@ -18,6 +18,7 @@ Whatever was traced is kept in every case.
 
 from __future__ import annotations
 
+import array
 import dataclasses
 import math
 import time
@@ -207,7 +208,7 @@ def run(setup: Setup, progress=None, observer=None, stop: StopRequest | None = N
     sc, plant, walker, capacity = setup.scenario, setup.plant, setup.walker, setup.capacity
     trace = Trace(capacity, sc.dt, plant.trace_signals)
     plant_stages = tuple(plant.stage_ns)
-    ticks_ns = []  # one tuple a tick: STAGES then the plant's stages [ns]
+    ticks_ns = array.array("q")  # a row a tick, flat: STAGES then the plant's stages [ns] (8 bytes a value)
     settled = _SettleClock(sc.dt, setup.until_settled)
     stop = stop if stop is not None else StopRequest()
     fall, stop_reason = None, None
@@ -246,7 +247,7 @@ def run(setup: Setup, progress=None, observer=None, stop: StopRequest | None = N
         fall = plant.fell()
         end = fall is not None or settled.reached(k, walker)
         t5 = clock()  # "log": everything after physics, the end-of-run checks included
-        ticks_ns.append((t1 - t0, tick_ns["law"], tick_ns["swing"], t3 - t2, t4 - t3, t5 - t4, t5 - t0,
+        ticks_ns.extend((t1 - t0, tick_ns["law"], tick_ns["swing"], t3 - t2, t4 - t3, t5 - t4, t5 - t0,
                          *plant_ns.values()))
         if end:
             break
@@ -264,7 +265,7 @@ def run(setup: Setup, progress=None, observer=None, stop: StopRequest | None = N
             stop_reason = "duration" if not setup.until_settled and not walker.done else "not_completed"
     if observer is not None:
         observer(trace, walker)
-    table = np.array(ticks_ns, dtype=np.int64).reshape(len(ticks_ns), len(STAGES) + len(plant_stages))
+    table = np.frombuffer(ticks_ns, dtype=np.int64).reshape(-1, len(STAGES) + len(plant_stages))
     stage_ns = {name: table[:n, i].copy() for i, name in enumerate(STAGES + plant_stages)}
     return RunResult(sc, setup.planner, setup.seed, trace, walker, plant, wall, stage_ns,
                      fall, stop_reason, at_rest, final_cp_inside, plant.summary(trace))
