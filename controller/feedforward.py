@@ -103,12 +103,8 @@ class InverseDynamicsFeedForward:
         M = R @ tau_base[3:]
         rx, ry, rz = (p_foot - base.translation).tolist()
         fx, fy, fz = F.tolist()
-        f = np.empty(6)
-        f[:3] = F
-        f[3] = M[0] - (ry * fz - rz * fy)
-        f[4] = M[1] - (rz * fx - rx * fz)
-        f[5] = M[2] - (rx * fy - ry * fx)
-        return f
+        mx, my, mz = M.tolist()
+        return np.array([fx, fy, fz, mx - (ry * fz - rz * fy), my - (rz * fx - rx * fz), mz - (rx * fy - ry * fx)])
 
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
