@@ -75,10 +75,13 @@ class ComReference:
 
     def step(self, zmp_xy: np.ndarray, zeta: float, dt: float) -> None:
         c, s = math.cosh(zeta * dt), math.sinh(zeta * dt)
-        dx = self.p[:2] - zmp_xy
-        v = self.v[:2].copy()
-        self.p[:2] = zmp_xy + dx * c + v * (s / zeta)
-        self.v[:2] = dx * (zeta * s) + v * c
+        px, py, _ = self.p.tolist()  # plain floats: the same arithmetic as on the (2,) arrays, ~3x cheaper
+        vx, vy, _ = self.v.tolist()
+        zx, zy = float(zmp_xy[0]), float(zmp_xy[1])
+        dx, dy = px - zx, py - zy
+        k, w = s / zeta, zeta * s
+        self.p[0], self.p[1] = zx + dx * c + vx * k, zy + dy * c + vy * k
+        self.v[0], self.v[1] = dx * w + vx * c, dy * w + vy * c
 
 
 class WholeBodyController:
@@ -174,9 +177,11 @@ class WholeBodyController:
     def _swing_step(self, a_ref: np.ndarray, yaw_ref: float | None = None) -> None:
         """The swing reference state, integrated from the traction f_VT [m/s^2] over one tick; the sole level,
         turned to the walker's heading yaw_ref [rad] (None: kept)."""
-        dt = self.dt
-        self._p_swing += (self._v_swing + (0.5 * dt) * a_ref) * dt
-        self._v_swing += a_ref * dt
+        dt, h = self.dt, 0.5 * self.dt
+        (px, py, pz), (vx, vy, vz) = self._p_swing.tolist(), self._v_swing.tolist()  # floats: same arithmetic
+        ax, ay, az = np.asarray(a_ref, dtype=float).tolist()
+        self._p_swing[:] = (px + (vx + h * ax) * dt, py + (vy + h * ay) * dt, pz + (vz + h * az) * dt)
+        self._v_swing[:] = (vx + ax * dt, vy + ay * dt, vz + az * dt)
         T = self.foot_target[self.swing]
         T[:3, 3] = self._p_swing
         if yaw_ref is not None:
@@ -239,7 +244,9 @@ class WholeBodyController:
             if w > 0.0 and cop is not None and cop[0] == cop[0]:  # not NaN
                 target = (1.0 - w) * target + w * cop[:2]
             self.eps += self._eps_alpha * (target - self._zmp_input - self.eps)
-            np.clip(self.eps, -p.zmp_compensation_max, p.zmp_compensation_max, out=self.eps)
+            bound = p.zmp_compensation_max  # np.clip costs ~4 us on a 2-vector
+            self.eps[0] = min(max(float(self.eps[0]), -bound), bound)
+            self.eps[1] = min(max(float(self.eps[1]), -bound), bound)
         ctrl = q[self.q_index] + self.kv_over_kp * dq[self.v_index] + ff.tau * self.inv_kp
         return JointTargets(ctrl, self.kp, self.kv, q, dq, ff, self.com.p.copy(), self.eps.copy())
 

@@ -9,7 +9,8 @@ The tick k (t = k dt from the plan start), in this order, each stage timed into 
     wbc        plant.write(k, cmd, est)        the plant's whole-body controller (full body: one placo IK
                                                step, inverse-dynamics feed-forward) -> actuator targets
     physics    plant.step(k)                   one tick of physics (and the contact wrenches -> COP)
-    log        trace row, plant signals, observations; every `CHUNK` ticks the observer (live recording)
+    log        trace row, plant signals, observations; every `CHUNK` ticks the observer (live recording);
+               the fall and end-of-run checks (so that `total` is the whole tick)
 
 A run ends when the plant falls, the controller cannot continue (`ControllerError`), a stop is requested
 (SIGINT / SIGTERM: `StopRequest`), the imposed duration is over, or `SETTLE_DURATION` after the plan is done.
@@ -18,6 +19,7 @@ Whatever was traced is kept in every case.
 
 from __future__ import annotations
 
+import array
 import dataclasses
 import math
 import time
@@ -33,7 +35,7 @@ from models.profile import Profile
 from models.robots import PROFILES, load_robot
 from tools.plants.disturbances import Sensors
 from tools.scenario import MAX_TICKS, Scenario, ScenarioError
-from tools.trace import Trace
+from tools.trace import SIGNALS, Trace
 
 STAGES = ("estimate", "law", "swing", "wbc", "physics", "log", "total")
 # Preview control's ZMP reference shifts to the pivot over this fraction of each step (its double support).
@@ -41,7 +43,10 @@ STAGES = ("estimate", "law", "swing", "wbc", "physics", "log", "total")
 PREVIEW_DOUBLE_SUPPORT_FRACTION = 0.35
 SETTLE_DURATION = 2.0  # [s] after the plan is done, when the scenario gives no duration
 REST_SPEED = 0.01  # [m/s] COM speed under which the robot is at rest
-CHUNK = 100  # ticks between two calls of the observer (a live recording sends its columns then)
+# Ticks between two calls of the observer (a live recording sends its columns then). A call costs ~25 ms
+# whatever its rows (rerun's per-call cost: ~60 send_columns): every 100 ticks that was 250 us a tick, more
+# than the tick itself; every 1000 (1 s simulated, a few updates a second in a live viewer) ~25 us.
+CHUNK = 1000
 
 
 class StopRequest:
@@ -225,11 +230,13 @@ def run(setup: Setup, progress=None, observer=None, stop: StopRequest | None = N
     sc, plant, walker, capacity = setup.scenario, setup.plant, setup.walker, setup.capacity
     measure = setup.sensors.measure if setup.sensors.active else None
     trace = Trace(capacity, sc.dt, plant.trace_signals)
-    stage_ns = {name: np.zeros(capacity, dtype=np.int64) for name in STAGES + tuple(plant.stage_ns)}
+    plant_stages = tuple(plant.stage_ns)
+    ticks_ns = array.array("q")  # a row a tick, flat: STAGES then the plant's stages [ns] (8 bytes a value)
     settled = _SettleClock(sc.dt, setup.until_settled)
     stop = stop if stop is not None else StopRequest()
     fall, stop_reason = None, None
     clock = time.perf_counter_ns
+    tick_ns, plant_ns = walker.tick_ns, plant.stage_ns
     wall0 = time.perf_counter()
     for k in range(capacity):
         if stop.reason is not None:
@@ -256,21 +263,21 @@ def run(setup: Setup, progress=None, observer=None, stop: StopRequest | None = N
         trace.advance()
         for kind, data in plant.observations():
             walker.record_event(k, kind, **data)
-        if observer is not None and k % CHUNK == CHUNK - 1:
-            observer(trace, walker)
-        t5 = clock()
-        law, swing = walker.tick_ns["law"], walker.tick_ns["swing"]
-        stage_ns["estimate"][k], stage_ns["law"][k], stage_ns["swing"][k] = t1 - t0, law, swing
-        stage_ns["wbc"][k], stage_ns["physics"][k], stage_ns["log"][k] = t3 - t2, t4 - t3, t5 - t4
-        stage_ns["total"][k] = t5 - t0
-        for name, ns in plant.stage_ns.items():
-            stage_ns[name][k] = ns
+        if k % CHUNK == CHUNK - 1:
+            fill_zmp_outside(trace)
+            if observer is not None:
+                observer(trace, walker)
         if progress is not None and k % 100 == 0:
             progress(k, capacity)
         fall = plant.fell()
-        if fall is not None or settled.reached(k, walker):
+        end = fall is not None or settled.reached(k, walker)
+        t5 = clock()  # "log": everything after physics, the end-of-run checks included
+        ticks_ns.extend((t1 - t0, tick_ns["law"], tick_ns["swing"], t3 - t2, t4 - t3, t5 - t4, t5 - t0,
+                         *plant_ns.values()))
+        if end:
             break
     wall = time.perf_counter() - wall0
+    fill_zmp_outside(trace)
     n = trace.n
     at_rest, final_cp_inside = final_state(plant.read(), walker)
     if fall is not None:
@@ -283,7 +290,9 @@ def run(setup: Setup, progress=None, observer=None, stop: StopRequest | None = N
             stop_reason = "duration" if not setup.until_settled and not walker.done else "not_completed"
     if observer is not None:
         observer(trace, walker)
-    return RunResult(sc, setup.planner, setup.seed, trace, walker, plant, wall, {kk: v[:n] for kk, v in stage_ns.items()},
+    table = np.frombuffer(ticks_ns, dtype=np.int64).reshape(-1, len(STAGES) + len(plant_stages))
+    stage_ns = {name: table[:n, i].copy() for i, name in enumerate(STAGES + plant_stages)}
+    return RunResult(sc, setup.planner, setup.seed, trace, walker, plant, wall, stage_ns,
                      fall, stop_reason, at_rest, final_cp_inside, plant.summary(trace))
 
 
@@ -314,28 +323,58 @@ def final_state(est, walker: Walker) -> tuple[bool, bool]:
     return at_rest, bool(walker.support_region(est, None).contains(cp))
 
 
+_NAN3 = [math.nan] * 3
+
+
 def trace_tick(trace: Trace, est, cmd, zmp_actual) -> None:
-    """The signals every plant records (tools.trace.SIGNALS) into the current row; the caller advances.
-    Rows are written in place (one dict lookup a signal): this runs every tick of every plant."""
-    d, n = trace.data, trace.n
-    p, v = est.p_world_com, est.v_world_com
-    d["com"][n] = p
-    d["com_vel"][n] = v
-    cp = d["cp"][n]
-    cp[0], cp[1] = p[0] + v[0] / cmd.zeta, p[1] + v[1] / cmd.zeta
-    d["zmp_desired"][n] = cmd.zmp
-    d["zmp_actual"][n] = zmp_actual
-    d["com_acc_desired"][n] = cmd.com_acc
-    d["left_foot"][n] = est.p_world_foot[Side.LEFT]
-    d["right_foot"][n] = est.p_world_foot[Side.RIGHT]
-    yaw = d["foot_yaw"][n]
-    yaw[0], yaw[1] = est.yaw_world_foot[Side.LEFT], est.yaw_world_foot[Side.RIGHT]
-    if cmd.swing_p_ref is not None:
-        d["swing_ref"][n] = cmd.swing_p_ref
-    if cmd.tractor_point is not None:
-        d["tractor"][n] = cmd.tractor_point
-    d["zeta"][n] = cmd.zeta
-    d["remaining_time"][n] = cmd.remaining_time
-    d["zmp_outside"][n] = max(cmd.support.signed_distance(cmd.zmp), 0.0)
-    d["phase"][n] = cmd.phase.index
-    d["swing"][n] = -1 if cmd.swing_side is None else (0 if cmd.swing_side is Side.LEFT else 1)
+    """The signals every plant records (tools.trace.SIGNALS, in that order) into the current row, written at
+    once (one table write instead of one a signal: this runs every tick of every plant); the caller advances."""
+    p, v = est.p_world_com.tolist(), est.v_world_com.tolist()
+    zeta = cmd.zeta
+    swing = cmd.swing_side
+    row = p + v
+    row += (p[0] + v[0] / zeta, p[1] + v[1] / zeta)
+    row += cmd.zmp.tolist()
+    row += zmp_actual.tolist()
+    row += cmd.com_acc.tolist()
+    row += est.p_world_foot[Side.LEFT].tolist()
+    row += est.p_world_foot[Side.RIGHT].tolist()
+    row += _NAN3 if cmd.swing_p_ref is None else cmd.swing_p_ref.tolist()
+    row += _NAN3 if cmd.tractor_point is None else cmd.tractor_point.tolist()
+    row += (zeta, cmd.remaining_time, math.nan, cmd.phase.index,  # zmp_outside: fill_zmp_outside
+            -1 if swing is None else (0 if swing is Side.LEFT else 1),
+            est.yaw_world_foot[Side.LEFT], est.yaw_world_foot[Side.RIGHT])
+    trace.table[trace.n, :_SIGNALS_WIDTH] = row
+    trace.regions.append(cmd.support)
+
+
+def fill_zmp_outside(trace: Trace) -> None:
+    """The `zmp_outside` signal (how far the desired ZMP lies outside the support region in force [m], 0
+    inside) of the rows traced since the last call, in batches: one vectorised inside test per run of ticks
+    under the same region (regions are cached objects), `signed_distance` only for the ticks not surely inside.
+    The same values as computing it every tick, at a fraction of the cost."""
+    regions, first = trace.regions, trace.n - len(trace.regions)
+    if not regions:
+        return
+    zmp = trace.data["zmp_desired"]
+    out = trace.data["zmp_outside"]
+    start = 0
+    for i in range(1, len(regions) + 1):
+        if i < len(regions) and regions[i] is regions[start]:
+            continue
+        region, rows = regions[start], slice(first + start, first + i)
+        inside = region.contains_many(zmp[rows, :2], margin=_SURELY_INSIDE)
+        out[rows, 0] = 0.0
+        for j in np.flatnonzero(~inside):
+            out[first + start + j, 0] = max(region.signed_distance(zmp[first + start + j]), 0.0)
+        start = i
+    regions.clear()
+
+
+_SURELY_INSIDE = 1e-12  # [m] deeper than this inside, rounding cannot put a point outside
+
+
+_SIGNALS_WIDTH = sum(SIGNALS.values())
+assert tuple(SIGNALS) == ("com", "com_vel", "cp", "zmp_desired", "zmp_actual", "com_acc_desired", "left_foot",
+                          "right_foot", "swing_ref", "tractor", "zeta", "remaining_time", "zmp_outside", "phase",
+                          "swing", "foot_yaw"), "trace_tick writes the signals in this order"

@@ -26,7 +26,6 @@ import numpy as np
 
 from controller.support import Side
 from controller.types import Estimate
-from controller.wrench import cop_on_plane
 from models.robots import FOOT_FRAMES, SOLE_GEOMS, RobotModel
 from tools.plants.disturbances import Pushes
 
@@ -36,6 +35,8 @@ FOOT_LATCH_TOLERANCE = 2e-3  # [m] a foot in contact moving less than this repor
 FOOT_LATCH_YAW_TOLERANCE = 5e-3  # [rad] and turning less than this, its touchdown heading (support hulls stay cached)
 FALL_CHECK_TICKS = 10  # the base height is checked every this many ticks (non-finite state: every tick)
 _NAN3 = np.full(3, np.nan)
+_SIDES = (Side.LEFT, Side.RIGHT)
+_OBJ_SITE = mujoco.mjtObj.mjOBJ_SITE
 
 
 class MujocoPlant:
@@ -88,8 +89,10 @@ class MujocoPlant:
         self._is_edge[self.edge_geoms] = True
         self._is_other = np.zeros(m.ngeom, dtype=bool)
         self._is_other[self.other_geoms] = True
+        self._site_pair = np.array([self.site_id[s] for s in _SIDES])
+        self._ankle_pair = np.array([self.ankle_id[s] for s in _SIDES])
+        self._watched = frozenset(self.edge_geoms.tolist()) | frozenset(self.other_geoms.tolist())
         self._ticks = 0
-        self._v6 = np.zeros(6)
 
     # ---- state ------------------------------------------------------------------------------------------
     def reset(self, qpos: np.ndarray) -> None:
@@ -117,13 +120,16 @@ class MujocoPlant:
 
     def estimate(self) -> Estimate:
         """The measured state (after `sense`): COM of the base subtree, foot points, contacts, last COP."""
-        d = self.data
+        m, d = self.model, self.data
+        points = d.site_xpos[self._site_pair]  # (2, 3), a copy: both feet in one call
+        twists = np.empty((2, 6))  # [angular, linear] of each foot site, world axes
         feet, vel, contact, yaw = {}, {}, {}, {}
-        for s in Side:
-            p = d.site_xpos[self.site_id[s]].copy()
-            R = d.site_xmat[self.site_id[s]]  # row-major 3x3: heading of the sole's x axis
+        for i, s in enumerate(_SIDES):
+            site = self._site_pair[i]
+            p = points[i]
+            R = d.site_xmat[site]  # row-major 3x3: heading of the sole's x axis
             yaw[s] = math.atan2(R[3], R[0])
-            mujoco.mj_objectVelocity(self.model, d, mujoco.mjtObj.mjOBJ_SITE, self.site_id[s], self._v6, 0)
+            mujoco.mj_objectVelocity(m, d, _OBJ_SITE, site, twists[i], 0)
             down = self.foot_load[s] > self.contact_threshold
             latched = self._latched[s]  # (x, y, z [m], yaw [rad])
             if down and latched is not None and float(np.abs(p - latched[:3]).max()) < FOOT_LATCH_TOLERANCE \
@@ -134,7 +140,7 @@ class MujocoPlant:
                 self._latched[s] = np.append(p, yaw[s])
             else:
                 self._latched[s] = None
-            feet[s], vel[s], contact[s] = p, self._v6[3:].copy(), down
+            feet[s], vel[s], contact[s] = p, twists[i, 3:], down
         return Estimate(d.subtree_com[self.base_id].copy(), d.subtree_linvel[self.base_id].copy(), feet, vel,
                         contact, p_world_cop=self.zmp_actual.copy(), yaw_world_foot=yaw)
 
@@ -166,31 +172,42 @@ class MujocoPlant:
         self._measure_contacts()
 
     def _measure_contacts(self) -> None:
+        """Per-foot force and COP, and the total COP, from cfrc_ext (`controller.wrench.cop_on_plane`'s
+        formula on plain floats: ~1 us instead of ~3 us a call)."""
         m, d = self.model, self.data
         mujoco.mj_rnePostConstraint(m, d)
-        c = d.subtree_com[self.base_id]
-        F_total, M_total = np.zeros(3), np.zeros(3)
-        h, n = 0.0, 0
-        for s in Side:
-            wrench = d.cfrc_ext[self.ankle_id[s]]
-            F = wrench[3:].copy()
-            self.foot_force[s] = F
-            self.foot_load[s] = F[2]
-            if F[2] > self.contact_threshold:
-                z = d.site_xpos[self.site_id[s], 2]
-                self.foot_cop[s] = cop_on_plane(c, F, wrench[:3], z)
-                F_total += F
-                M_total += wrench[:3]
+        cx, cy, cz = d.subtree_com[self.base_id].tolist()
+        wrenches = d.cfrc_ext[self._ankle_pair]  # (2, 6) [moment, force], a copy
+        heights = d.site_xpos[self._site_pair, 2].tolist()
+        Fx = Fy = Fz = Mx = My = h = 0.0
+        n = 0
+        for i, (mx, my, _, fx, fy, fz) in enumerate(wrenches.tolist()):
+            s = _SIDES[i]
+            self.foot_force[s] = wrenches[i, 3:]
+            self.foot_load[s] = fz
+            if fz > self.contact_threshold:
+                z = heights[i]
+                dz = z - cz
+                self.foot_cop[s] = np.array([cx + (dz * fx - my) / fz, cy + (dz * fy + mx) / fz, z])
+                Fx, Fy, Fz = Fx + fx, Fy + fy, Fz + fz
+                Mx, My = Mx + mx, My + my
                 h += z
                 n += 1
             else:
                 self.foot_cop[s] = _NAN3
-        self.zmp_actual = cop_on_plane(c, F_total, M_total, h / n) if n else _NAN3
+        if n and Fz > 1e-9:
+            h = h / n
+            dz = h - cz
+            self.zmp_actual = np.array([cx + (dz * Fx - My) / Fz, cy + (dz * Fy + Mx) / Fz, h])
+        else:
+            self.zmp_actual = _NAN3
         self._contact_geoms()
 
     def _contact_geoms(self) -> None:
         d = self.data
         geoms = d.contact.geom[: d.ncon]
+        if not self._edge_active and self._watched.isdisjoint(geoms.ravel().tolist()):
+            return  # only soles touch (the usual tick)
         edge = self._is_edge[geoms]
         if edge.any() or self._edge_active:
             active = set(geoms[edge].tolist())
@@ -207,7 +224,7 @@ class MujocoPlant:
     # ---- fall -------------------------------------------------------------------------------------------
     def fell(self) -> str | None:
         d = self.data
-        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+        if not math.isfinite(d.qpos.sum() + d.qvel.sum()):  # a NaN or inf anywhere (overflow needs ~1e308)
             return "non-finite state"
         if self._foreign_contact is not None:
             return f"{self._foreign_contact} touched the terrain"
