@@ -12,26 +12,84 @@ from controller.support import SoleShape, SupportRegion
 ZETA = math.sqrt(9.8 / 0.3)
 
 
-def brute_force_first_zmp(x0, v0, zeta, T, xp, xs, n=2000):
-    """Minimise sum (xZ_k - xP)^2 dt subject to CP(t+T) = xS, ZMP piecewise constant over n intervals
-    (exact integration of the COM-ZMP model): the minimum-norm solution of one linear constraint."""
-    dt = T / n
-    a = math.exp(zeta * dt)
-    # CP relative to the pivot: xi_{k+1} = a xi_k - (a - 1) u_k
-    xi0 = x0 + v0 / zeta - xp
-    coeff = -(a - 1.0) * a ** np.arange(n - 1, -1, -1)  # xi_n = a^n xi0 + coeff . u
-    target = (xs - xp) - a**n * xi0
-    u = coeff * target / (coeff @ coeff)
-    return xp + u[0], float(u @ u * dt)
+def kkt_optimum(x0, v0, zeta, n, dt, xp, xs):
+    """Brute force of the ZOH law: the ZMP sequence (n,) [m] minimising sum_k (xZ_k - xP)^2 subject to the
+    capture point after n ticks equalling xs, the ZMP held over each tick of dt [s].
+
+    Built without the capture-point recursion the law uses: the COM state (x, v) is propagated with the exact
+    transition matrix of x'' = zeta^2 (x - xZ) over one tick (cosh / sinh), the final capture point is written
+    as an affine function of the ZMP sequence, and the equality-constrained least squares is solved as its
+    KKT system [[2 I, g], [g^T, 0]] [u; lambda] = [0; rhs] with numpy (u = xZ - xP)."""
+    c, s = math.cosh(zeta * dt), math.sinh(zeta * dt)
+    A = np.array([[c, s / zeta], [zeta * s, c]])  # (x, v)_{k+1} = A (x, v)_k + b xZ_k
+    b = np.array([1.0 - c, -zeta * s])
+    row = np.array([1.0, 1.0 / zeta])  # capture point = row . (x, v)
+    rows = [row]  # row A^j, j = 0 .. n
+    for _ in range(n):
+        rows.append(rows[-1] @ A)
+    g = np.array([rows[n - 1 - k] @ b for k in range(n)])  # d CP_n / d xZ_k
+    cp_free = rows[n] @ np.array([x0, v0]) + g.sum() * xp  # CP_n with the ZMP held on the pivot
+    kkt = np.zeros((n + 1, n + 1))
+    kkt[:n, :n] = 2.0 * np.eye(n)
+    kkt[:n, n] = kkt[n, :n] = g
+    rhs = np.zeros(n + 1)
+    rhs[n] = xs - cp_free
+    return xp + np.linalg.solve(kkt, rhs)[:n]
+
+
+def _exact_tick(x, v, zmp, zeta, dt):
+    c, s = math.cosh(zeta * dt), math.sinh(zeta * dt)
+    return zmp + (x - zmp) * c + v * s / zeta, (x - zmp) * zeta * s + v * c
+
+
+# Measured over 300 random cases (N <= 1300, dt 1 ms): |law - KKT| <= 2e-14 m on the first ZMP and along the
+# whole sequence (the KKT side loses ~N eps through the matrix powers); 1e-12 m leaves 50x.
+ZOH_TOLERANCE = 1e-12  # [m]
 
 
 @settings(max_examples=25, deadline=None)
+@given(x0=st.floats(-0.1, 0.1), v0=st.floats(-0.5, 0.5), n=st.integers(1, 1300), xp=st.floats(-0.1, 0.1),
+       xs=st.floats(-0.3, 0.3))
+def test_zoh_law_equals_the_kkt_optimum_along_the_whole_step(x0, v0, n, xp, xs):
+    dt = 1e-3
+    optimum = kkt_optimum(x0, v0, ZETA, n, dt, xp, xs)
+    # The law re-solved at every tick from the propagated state gives back the whole optimal sequence (the
+    # principle of optimality), and its first ZMP is the optimum's.
+    x, v = x0, v0
+    for k in range(n):
+        zmp = fg.desired_zmp_zoh(x + v / ZETA, ZETA, n - k, dt, xp, xs)
+        assert abs(zmp - optimum[k]) <= ZOH_TOLERANCE, (k, zmp, optimum[k])
+        x, v = _exact_tick(x, v, zmp, ZETA, dt)
+    assert abs(x + v / ZETA - xs) <= ZOH_TOLERANCE
+
+
+def test_zoh_law_for_a_time_equals_the_tick_law_at_whole_ticks():
+    # The extension search's continuous-horizon form, one time or many: measured <= 1.7e-13 m apart (it takes
+    # exp(-zeta T) where the tick law takes a^-N).
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        cp, xp, xs = rng.uniform(-0.2, 0.2, 2), rng.uniform(-0.1, 0.1, 2), rng.uniform(-0.3, 0.3, 2)
+        ticks = rng.integers(1, 2000, 5)
+        many = fg.zoh_zmp_for_time(cp, ZETA, ticks * 1e-3, 1e-3, xp, xs)
+        assert many.shape == (5, 2)
+        for row, n in zip(many, ticks):
+            one = fg.desired_zmp_zoh(cp, ZETA, int(n), 1e-3, xp, xs)
+            assert np.abs(row - one).max() <= 1e-12
+            assert np.abs(fg.zoh_zmp_for_time(cp, ZETA, n * 1e-3, 1e-3, xp, xs) - one).max() <= 1e-12
+
+
+@settings(max_examples=20, deadline=None)
 @given(x0=st.floats(-0.1, 0.1), v0=st.floats(-0.5, 0.5), T=st.floats(0.2, 1.2), xp=st.floats(-0.1, 0.1),
        xs=st.floats(-0.3, 0.3))
-def test_law_equals_brute_force_optimum(x0, v0, T, xp, xs):
-    expected, _ = brute_force_first_zmp(x0, v0, ZETA, T, xp, xs)
-    got = fg.desired_zmp(x0, v0, ZETA, T, xp, xs)
-    assert got == pytest.approx(expected, abs=2e-3 * max(1.0, abs(expected - xp)))
+def test_eq9_is_the_limit_of_the_discretised_optimum(x0, v0, T, xp, xs):
+    """Eq. 9 against the brute-force optimum at n = 400 and 800 ticks over T: the ZOH optimum's first ZMP
+    differs from eq. 9 by ~zeta dt / 2 |xZ - xP| (first order; measured ratio <= 0.4997), and Richardson's
+    extrapolation 2 z_800 - z_400 cancels that term (measured <= 9.7e-6 m over 200 random cases)."""
+    continuous = fg.desired_zmp(x0, v0, ZETA, T, xp, xs)
+    z400 = kkt_optimum(x0, v0, ZETA, 400, T / 400, xp, xs)[0]
+    z800 = kkt_optimum(x0, v0, ZETA, 800, T / 800, xp, xs)[0]
+    assert abs(continuous - z800) <= 0.51 * ZETA * (T / 800) * abs(continuous - xp) + 1e-12
+    assert abs(continuous - (2.0 * z800 - z400)) <= 2e-5
 
 
 def test_law_sign_matches_paper_derivation_not_the_misprint():
@@ -53,17 +111,19 @@ def _closed_loop(law, T=0.8, dt=1e-3, x0=(0.0, 0.0), v0=(0.0, 0.0), xp=(0.0, -0.
 
 
 @pytest.mark.parametrize("T", [0.2, 0.5, 0.8, 1.2])
-def test_closed_loop_continuous_law_lands_cp_within_1mm(T):
+def test_closed_loop_continuous_law_lands_cp_within_1um(T):
+    # Eq. 9 sampled every tick misses by O(dt) per tick, corrected as T shrinks: measured 5.4e-7 m (T 0.2 s)
+    # down to 1.6e-9 m (T 1.2 s).
     law = lambda x, v, n, dt, xp, xs: fg.desired_zmp(x, v, ZETA, n * dt, xp, xs)
     cp = _closed_loop(law, T)
-    assert np.linalg.norm(cp - [0.12, 0.02]) < 1e-3
+    assert np.linalg.norm(cp - [0.12, 0.02]) < 1e-6
 
 
 @pytest.mark.parametrize("T", [0.2, 0.5, 0.8, 1.2])
 def test_closed_loop_zoh_law_lands_cp_exactly(T):
     law = lambda x, v, n, dt, xp, xs: fg.desired_zmp_zoh(x + v / ZETA, ZETA, n, dt, xp, xs)
     cp = _closed_loop(law, T)
-    assert np.linalg.norm(cp - [0.12, 0.02]) < 1e-9
+    assert np.linalg.norm(cp - [0.12, 0.02]) < 1e-14  # measured <= 2.8e-17 m: the last tick is dead-beat
 
 
 def test_zoh_law_tends_to_eq9_as_dt_shrinks():
