@@ -1,0 +1,100 @@
+"""Landing-point modification (controller.landing): the exact inverse of the ZOH law in the landing point, and
+the limits a modified landing is held to (the reach disc, the stepping foot's own side)."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from controller import foot_guided as fg
+from controller import landing as ld
+from controller.support import Side, SoleShape
+
+EPS = np.finfo(float).eps
+G1_SOLE = SoleShape(0.18, 0.06, 0.09)  # models/g1.py: sole 0.18 x 0.06 m, reach 0.35 m
+G1_REACH = 0.35  # [m]
+
+xy = lambda lo, hi: st.tuples(st.floats(lo, hi), st.floats(lo, hi)).map(np.array)
+
+
+@st.composite
+def law_inputs(draw):
+    """A capture point, pivot, zeta over a humanoid's range (COM 0.07 - 1.1 m over the sole), dt and a horizon
+    of at most 1.5 s."""
+    dt = draw(st.sampled_from([5e-4, 1e-3, 2e-3]))
+    return dict(cp=draw(xy(-0.3, 0.3)), zeta=draw(st.floats(3.0, 12.0)),
+                remaining_ticks=draw(st.integers(1, int(1.5 / dt))), dt=dt, p_pivot=draw(xy(-0.2, 0.2)))
+
+
+@settings(max_examples=120, deadline=None)
+@given(args=law_inputs(), zmp_target=xy(-0.3, 0.3))
+def test_the_landing_for_a_zmp_makes_the_law_return_that_zmp(args, zmp_target):
+    # Measured <= 5.2e-14 m over 50 000 random cases (worst at N = 1, where the law's gain is ~1 / (zeta dt)).
+    landing = ld.landing_for_zmp(zmp_target=zmp_target, **args)
+    zmp = fg.desired_zmp_zoh(p_landing=landing, **args)
+    assert np.abs(zmp - zmp_target).max() <= 1e-12
+
+
+@settings(max_examples=120, deadline=None)
+@given(args=law_inputs(), p_landing=xy(-0.5, 0.5))
+def test_the_law_inverted_gives_back_the_landing_point(args, p_landing):
+    """The other way round the landing point comes back multiplied by a^N = exp(zeta N dt) (the law weighs it
+    by a^-N), so does the ZMP's rounding: |error| <= 4 eps a^N [m] (measured <= 0.8 eps a^N; 1e-14 m for
+    a^N < 20, 3e-9 m at a^N = 7e7)."""
+    zmp = fg.desired_zmp_zoh(p_landing=p_landing, **args)
+    back = ld.landing_for_zmp(zmp_target=zmp, **args)
+    growth = math.exp(args["zeta"] * args["remaining_ticks"] * args["dt"])
+    assert np.abs(back - p_landing).max() <= 4.0 * EPS * max(growth, 1.0)
+
+
+def test_the_inverse_is_affine_in_the_zmp_with_the_laws_own_gain():
+    # The two slopes, by central differences of each function, are reciprocal (both functions are affine).
+    args = dict(cp=np.array([0.03, -0.02]), zeta=math.sqrt(9.8 / 0.8), remaining_ticks=300, dt=1e-3,
+                p_pivot=np.array([0.0, -0.085]))
+    z0, h = np.array([0.01, -0.08]), 1e-4
+    slope_inverse = (ld.landing_for_zmp(zmp_target=z0 + [h, 0.0], **args)
+                     - ld.landing_for_zmp(zmp_target=z0 - [h, 0.0], **args))[0] / (2 * h)
+    l0 = ld.landing_for_zmp(zmp_target=z0, **args)
+    slope_law = (fg.desired_zmp_zoh(p_landing=l0 + [h, 0.0], **args)
+                 - fg.desired_zmp_zoh(p_landing=l0 - [h, 0.0], **args))[0] / (2 * h)
+    assert slope_inverse * slope_law == pytest.approx(1.0, abs=1e-12)  # measured 1.6e-14 off
+    assert slope_law < 0.0  # a landing point further ahead needs the ZMP further back (eq. 9's -exp(-zeta T))
+
+
+# ---- reachable_landing ---------------------------------------------------------------------------------------
+def _lateral_offset(p, pivot, side):
+    return side.lateral_sign * (p[1] - pivot[1])
+
+
+@settings(max_examples=300, deadline=None)
+@given(demand=xy(-1.0, 1.0), pivot=xy(-0.2, 0.2), side=st.sampled_from(list(Side)),
+       reach=st.floats(0.2, 1.0), gap=st.floats(0.0, 0.05))
+def test_a_reachable_landing_is_in_the_disc_and_on_the_feet_own_side(demand, pivot, side, reach, gap):
+    p = ld.reachable_landing(demand, pivot, side, G1_SOLE, reach, gap)
+    assert np.linalg.norm(p - pivot) <= reach * (1.0 + 1e-12)
+    assert _lateral_offset(p, pivot, side) > 0.0  # never crosses the pivot foot's line
+    # a demand already satisfying both limits is left exactly where it is
+    if np.linalg.norm(demand - pivot) <= reach and _lateral_offset(demand, pivot, side) >= G1_SOLE.width + gap:
+        np.testing.assert_array_equal(p, demand)
+    # inside the disc the lateral clearance holds
+    if np.linalg.norm(demand - pivot) <= 0.5 * reach and reach >= 2.0 * (G1_SOLE.width + gap):
+        assert _lateral_offset(p, pivot, side) >= G1_SOLE.width + gap - 1e-12
+
+
+def test_a_demand_toward_the_pivots_line_is_moved_out_by_the_sole_width_and_gap():
+    pivot = np.array([0.3, -0.1185])
+    p = ld.reachable_landing(np.array([0.45, -0.15]), pivot, Side.LEFT, G1_SOLE, G1_REACH)
+    np.testing.assert_allclose(p, [0.45, -0.1185 + 0.06 + 0.02], atol=1e-15)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "reachable_landing clamps to the disc after the lateral limit, scaling the lateral offset down with the "
+    "step: G1 (sole width 0.06 m, gap 0.02 m, reach 0.35 m), right pivot at (0.3, -0.1185), left demand "
+    "(0.7, -0.1185): result (0.6432, -0.0499), lateral offset 0.0686 m < 0.08 m (sole gap 8.6 mm, not 20 mm), "
+    "although (0.3 + sqrt(0.35^2 - 0.08^2), -0.0385) satisfies both limits"))
+def test_the_lateral_clearance_survives_the_reach_limit():
+    pivot = np.array([0.3, -0.1185])
+    p = ld.reachable_landing(np.array([0.7, -0.1185]), pivot, Side.LEFT, G1_SOLE, G1_REACH)
+    assert np.linalg.norm(p - pivot) <= G1_REACH * (1.0 + 1e-12)
+    assert _lateral_offset(p, pivot, Side.LEFT) >= G1_SOLE.width + 0.02 - 1e-12
