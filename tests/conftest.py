@@ -38,3 +38,23 @@ def walk_terrain(path: Path, out: Path, max_landing_error: float = 0.02) -> dict
         lo, hi = sc.terrain.tread_bounds(landing["planned"][0])
         assert lo <= x - sole.heel_to_point and x + sole.toe_from_point <= hi  # the sole fully on its tread
     return summary
+
+
+def single_support_windows(events) -> list[tuple[int, int]]:
+    """(lift-off tick, landing tick) of every step of a run, read from its events (LIFT_OFF, then LANDING)."""
+    from controller.types import EventKind
+
+    windows, lift = [], None
+    for e in events:
+        if e.kind is EventKind.LIFT_OFF:
+            lift = e.tick
+        elif e.kind is EventKind.LANDING and lift is not None:
+            windows.append((lift, e.tick))
+            lift = None
+    return windows
+
+
+def mid_single_support_tick(result, step: int) -> int:
+    """The tick in the middle of step `step`'s (1-based) single support in a run, from its events."""
+    lift, landing = single_support_windows(result.walker.events)[step - 1]
+    return (lift + landing) // 2

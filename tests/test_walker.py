@@ -1,12 +1,20 @@
-"""Step logic on the point mass: lift-off gating, landing at T, the duration extension in closed loop."""
+"""Step logic on the point mass: lift-off gating, landing at T, the duration extension in closed loop, pushes
+at times read from a calm walk's events."""
+
+import dataclasses
 
 import numpy as np
-
-from controller.types import EventKind
 import pytest
 
+from conftest import mid_single_support_tick, single_support_windows
+from controller.support import Side, SupportRegion
+from controller.types import EventKind, Phase
 from tools.loop import run_scenario
 from tools.scenario import parse
+
+PUSH_DURATION = 0.1  # [s]
+STEPS = [{"foot": "left", "at": [0.12, 0.05, 0.0]}, {"foot": "right", "at": [0.24, -0.05, 0.0]},
+         {"foot": "left", "at": [0.36, 0.05, 0.0]}, {"foot": "right", "at": [0.36, -0.05, 0.0]}]
 
 
 def _scenario(tmp_path, step_duration, steps, disturbances=()):
@@ -16,16 +24,56 @@ def _scenario(tmp_path, step_duration, steps, disturbances=()):
     return parse(data, tmp_path / "case.toml")
 
 
-def test_foot_lifts_only_once_the_desired_zmp_is_in_the_pivot_sole(tmp_path):
-    sc = _scenario(tmp_path, 0.8, [{"foot": "left", "at": [0.12, 0.05, 0.0]}])
-    r = run_scenario(sc)
-    lift = next(e.tick for e in r.walker.events if e.kind is EventKind.LIFT_OFF)
-    tr = r.trace
-    assert lift > 0
-    # before lift-off the left foot is down, and the ZMP is outside the right (pivot) sole
-    assert np.all(tr["left_foot"][:lift, 2] == 0.0)
-    assert np.all(tr["phase"][:lift, 0] == 0)
-    assert tr["left_foot"][lift + 50, 2] > 0.0
+@pytest.fixture(scope="module")
+def calm(tmp_path_factory):
+    """The 4-step walk without disturbance: its events time the pushes of the other tests."""
+    return run_scenario(_scenario(tmp_path_factory.mktemp("calm"), 0.8, STEPS))
+
+
+def _push(start_tick: int, dt: float, force_y: float) -> dict:
+    return {"kind": "push", "start": start_tick * dt, "duration": PUSH_DURATION, "force": [0.0, force_y, 0.0]}
+
+
+def _centred_push_tick(result, step: int) -> int:
+    """The first tick of a PUSH_DURATION push centred on the middle of step `step`'s single support."""
+    return mid_single_support_tick(result, step) - int(round(0.5 * PUSH_DURATION / result.trace.dt))
+
+
+def test_the_foot_lifts_off_at_the_first_tick_the_desired_zmp_is_in_the_pivot_sole(calm):
+    """Gating read from the trace: at each LIFT_OFF tick the desired ZMP is inside the pivot sole; at every
+    double-support tick before it, it was outside (so the lift-off is not late either). A double support of no
+    tick (the ZMP already in the new pivot sole at the landing) has the previous step's single support before."""
+    tr, sole = calm.trace, calm.scenario.sole
+    lifts = [e for e in calm.walker.events if e.kind is EventKind.LIFT_OFF]
+    landings = [0] + [e.tick for e in calm.walker.events if e.kind is EventKind.LANDING]
+    assert len(lifts) == 4
+    for lift, ds_start in zip(lifts, landings):
+        pivot = Side(lift.data["foot"]).other
+        k = lift.tick
+
+        def inside(tick):
+            return SupportRegion.of_soles(sole, [tr.foot(pivot)[tick]]).contains(tr["zmp_desired"][tick])
+
+        assert inside(k) and tr["phase"][k, 0] == Phase.SINGLE_SUPPORT.index
+        for j in range(ds_start, k):
+            assert tr["phase"][j, 0] == Phase.DOUBLE_SUPPORT.index and not inside(j), j
+        if k == ds_start and k > 0:
+            assert tr["phase"][k - 1, 0] == Phase.SINGLE_SUPPORT.index
+    assert lifts[0].tick > 100  # from standing, the ZMP needs time to travel into the pivot sole (207 ticks)
+    assert tr["left_foot"][lifts[0].tick + 50, 2] > 0.0  # and then the foot rises
+
+
+def _max_desired_zmp_outside(result) -> float:
+    """[m] how far the traced desired ZMP got outside the soles on the ground (pivot sole in single support,
+    hull of both otherwise), from the trace's feet: not the walker's own bookkeeping."""
+    tr, sole, worst = result.trace, result.scenario.sole, 0.0
+    for k in range(tr.n):
+        if tr["phase"][k, 0] == Phase.SINGLE_SUPPORT.index:
+            feet = [tr.foot(Side.RIGHT if tr["swing"][k, 0] == 0 else Side.LEFT)[k]]
+        else:
+            feet = [tr.foot(Side.LEFT)[k], tr.foot(Side.RIGHT)[k]]
+        worst = max(worst, SupportRegion.of_soles(sole, feet).signed_distance(tr["zmp_desired"][k]))
+    return worst
 
 
 def test_duration_extension_keeps_the_desired_zmp_inside(tmp_path):
@@ -34,11 +82,11 @@ def test_duration_extension_keeps_the_desired_zmp_inside(tmp_path):
     sc = _scenario(tmp_path, 0.3, steps)
     r = run_scenario(sc)
     assert any(e.kind is EventKind.EXTENSION for e in r.walker.events)
-    assert r.walker.max_zmp_outside_support == 0.0
-    assert r.walker.landings[0].step_duration > 0.3
+    assert _max_desired_zmp_outside(r) <= 0.0
+    assert r.walker.landings[0].step_duration > 0.3  # measured 0.475 s
     assert r.completed
     for landing in r.walker.landings:
-        assert landing.cp_error < 1e-3
+        assert landing.cp_error < 1e-12  # measured <= 7e-17 m: the extended horizon is still landed exactly
 
 
 def test_without_extension_the_same_case_leaves_the_support(tmp_path, monkeypatch):
@@ -47,43 +95,41 @@ def test_without_extension_the_same_case_leaves_the_support(tmp_path, monkeypatc
     monkeypatch.setattr(FootGuidedPlanner, "extends", False)
     steps = [{"foot": "left", "at": [0.30, 0.10, 0.0]}, {"foot": "right", "at": [0.30, -0.05, 0.0]}]
     r = run_scenario(_scenario(tmp_path, 0.3, steps))
-    assert r.walker.max_zmp_outside_support > 0.01
+    assert _max_desired_zmp_outside(r) > 0.01
+    assert r.walker.max_zmp_outside_support == pytest.approx(_max_desired_zmp_outside(r), abs=1e-12)
 
 
-def test_push_changes_what_the_controller_does(tmp_path):
-    steps = [{"foot": "left", "at": [0.12, 0.05, 0.0]}, {"foot": "right", "at": [0.24, -0.05, 0.0]}]
-    push = {"kind": "push", "start": 0.5, "duration": 0.1, "force": [0.0, 6.0, 0.0]}
-    calm = run_scenario(_scenario(tmp_path, 0.8, steps))
-    pushed = run_scenario(_scenario(tmp_path, 0.8, steps, [push]))
-    k = 700
-    assert np.abs(pushed.trace["zmp_desired"][k] - calm.trace["zmp_desired"][k]).max() > 1e-3
+def test_a_push_changes_the_command_from_the_tick_after_it_starts(calm, tmp_path):
+    """6 N for 0.1 s at the middle of step 1's single support: the commands are those of the calm walk up to the
+    push's first tick (its force acts during that tick), differ on the next, and every step still lands."""
+    k0 = _centred_push_tick(calm, 1)
+    pushed = run_scenario(_scenario(tmp_path, 0.8, STEPS, [_push(k0, calm.trace.dt, 6.0)]))
+    np.testing.assert_array_equal(pushed.trace["zmp_desired"][:k0 + 1], calm.trace["zmp_desired"][:k0 + 1])
+    assert np.abs(pushed.trace["zmp_desired"][k0 + 1] - calm.trace["zmp_desired"][k0 + 1]).max() > 0.0
+    k_end = k0 + int(round(PUSH_DURATION / calm.trace.dt))
+    assert np.abs(pushed.trace["zmp_desired"][k_end] - calm.trace["zmp_desired"][k_end]).max() > 1e-3
     assert pushed.completed
-    assert max(l.cp_error for l in pushed.walker.landings) < 1e-3
+    assert max(l.cp_error for l in pushed.walker.landings) < 1e-12  # the law still lands the CP exactly
 
 
-def _push_scenario(tmp_path, force_y):
-    steps = [{"foot": "left", "at": [0.12, 0.05, 0.0]}, {"foot": "right", "at": [0.24, -0.05, 0.0]},
-             {"foot": "left", "at": [0.36, 0.05, 0.0]}, {"foot": "right", "at": [0.36, -0.05, 0.0]}]
-    push = {"kind": "push", "start": 1.1, "duration": 0.1, "force": [0.0, force_y, 0.0]}
-    return _scenario(tmp_path, 0.8, steps, [push])
-
-
-def test_landing_modification_recovers_a_push_no_extension_can(tmp_path, monkeypatch):
-    # 2 N s sideways on 6 kg at mid single support, toward the swing foot's side.
-    r = run_scenario(_push_scenario(tmp_path, -20.0))
+def test_landing_modification_recovers_a_push_no_extension_can(calm, tmp_path, monkeypatch):
+    # 2 N s sideways on 6 kg centred on the middle of step 2's single support, toward the swing foot's side.
+    k0 = _centred_push_tick(calm, 2)
+    lift, landing = single_support_windows(calm.walker.events)[1]
+    assert lift < k0 and k0 + 100 < landing  # the whole push within the single support
+    sc = _scenario(tmp_path, 0.8, STEPS, [_push(k0, calm.trace.dt, -20.0)])
+    r = run_scenario(sc)
     kinds = [e.kind for e in r.walker.events]
     assert EventKind.EXTENSION_FAILED in kinds and EventKind.LANDING_MODIFIED in kinds
     assert r.completed
     moved = r.walker.landings[1]
     assert moved.planned[1] < -0.1  # the right foot stepped out to catch the push
-    assert max(l.cp_error for l in r.walker.landings) < 1e-3
-
-    import dataclasses
+    assert max(l.cp_error for l in r.walker.landings) < 1e-12
 
     import tools.loop as loop_module
 
     original = loop_module.walk_params
     monkeypatch.setattr(loop_module, "walk_params",
                         lambda sc, profile, sole: dataclasses.replace(original(sc, profile, sole), modify_landing=False))
-    r = run_scenario(_push_scenario(tmp_path, -20.0))
+    r = run_scenario(sc)
     assert not r.completed and r.fall_reason is not None
