@@ -58,3 +58,19 @@ def mid_single_support_tick(result, step: int) -> int:
     """The tick in the middle of step `step`'s (1-based) single support in a run, from its events."""
     lift, landing = single_support_windows(result.walker.events)[step - 1]
     return (lift + landing) // 2
+
+
+def max_desired_zmp_outside(result) -> float:
+    """[m] how far the traced desired ZMP got outside the soles on the ground (the pivot sole in single support,
+    the hull of both otherwise), from the trace's feet and phases, not from the walker's own counter."""
+    from controller.support import Side, SupportRegion
+    from controller.types import Phase
+
+    tr, sole, worst = result.trace, result.scenario.sole, 0.0
+    for k in range(tr.n):
+        if tr["phase"][k, 0] == Phase.SINGLE_SUPPORT.index:
+            feet = [tr.foot(Side.RIGHT if tr["swing"][k, 0] == 0 else Side.LEFT)[k]]
+        else:
+            feet = [tr.foot(Side.LEFT)[k], tr.foot(Side.RIGHT)[k]]
+        worst = max(worst, SupportRegion.of_soles(sole, feet).signed_distance(tr["zmp_desired"][k]))
+    return worst

@@ -107,7 +107,8 @@ def test_point_mass_walks_every_terrain_kind_to_the_goal(tmp_path, terrain, z0):
     r = run_scenario(_pm_goal(tmp_path, terrain, [0.75, 0.0], z0))
     assert r.completed
     for landing in r.walker.landings:
-        assert landing.cp_error < 1e-3 and landing.error < 1e-3
+        # measured: CP <= 1.3e-7 m (zeta changes with the COM height within a tick; 1e-16 m on flat), feet 1.3e-5 m
+        assert landing.cp_error < 1e-6 and landing.error < 5e-5
     assert r.walker.landings[-1].planned[0] == pytest.approx(0.75)
     assert sum(e.kind is EventKind.FOOTSTEP for e in r.walker.events) == len(r.walker.landings)
 

@@ -3,6 +3,7 @@
 Targets (issue 3): every landing within 1.5 cm of plan, single-support |desired ZMP - measured COP| mean
 <= 1 cm, no toe/heel or shin contact on flat ground, pushes survived at mid single support. The default
 suite runs a 4-step TALOS walk and a push that must topple the robot (fell, exit 1, outputs still written).
+Push times are read from the calm walk's events: the middle of step 2's single support (LIFT_OFF to LANDING).
 """
 
 from __future__ import annotations
@@ -18,9 +19,22 @@ from tools.cli import main
 from tools.loop import STAGES, run_scenario
 from tools.scenario import load
 
-# TALOS, T 1.2 s: step 2 (right foot swinging, left support) is in single support from ~1.19 s to ~2.37 s.
-TALOS_MID_SINGLE_SUPPORT = 1.75  # [s]
-G1_MID_SINGLE_SUPPORT = 1.85  # [s] G1 step 2 (single support ~1.38-2.30 s: first step T + 0.5 s)
+PUSHED_STEP = 2  # the right foot swinging, the left one supporting
+
+
+def _lift_and_landing(summary: dict, step: int) -> tuple[float, float]:
+    """[s] lift-off and landing times of step `step` (1-based), from a summary's events."""
+    lifts = [e["time"] for e in summary["events"] if e["kind"] == "lift_off"]
+    landings = [e["time"] for e in summary["events"] if e["kind"] == "landing"]
+    return lifts[step - 1], landings[step - 1]
+
+
+def _mid_single_support(summary: dict, step: int) -> float:
+    """[s] the middle of step `step`'s (1-based) single support, in whole ticks, from a summary's events."""
+    dt = summary["dt"]
+    lift, landing = (round(t / dt) for t in _lift_and_landing(summary, step))
+    assert lift < landing
+    return ((lift + landing) // 2) * dt
 
 
 def _pushed(scenarios_dir, tmp_path, name: str, start: float, force, duration: float):
@@ -56,7 +70,8 @@ def talos_smoke(tmp_path_factory, scenarios_dir):
 def test_talos_walks_four_steps(talos_smoke):
     code, out, summary = talos_smoke
     assert code == 0
-    _check_walk(summary, landing_tolerance=0.02, zmp_mean=0.02)
+    # measured: landings <= 3.3e-5 m off, single-support ZMP tracking mean 6.8 mm
+    _check_walk(summary, landing_tolerance=1e-4, zmp_mean=0.01)
     assert set(summary["tick_us"]) == set(STAGES) | {"ik", "feedforward"}
     assert summary["settle_time"] > 0
     for phase in ("single_support", "double_support"):
@@ -78,8 +93,9 @@ def test_talos_recording_has_the_robot(talos_smoke):
     assert 0 < rows["/world/contact/left/cop"] <= ticks and 0 < rows["/world/contact/right/force"] <= ticks
 
 
-def test_a_large_push_topples_talos_and_the_outputs_are_written(tmp_path, scenarios_dir):
-    path = _pushed(scenarios_dir, tmp_path, "talos_smoke", TALOS_MID_SINGLE_SUPPORT, (0.0, 1500.0, 0.0), 0.2)
+def test_a_large_push_topples_talos_and_the_outputs_are_written(talos_smoke, tmp_path, scenarios_dir):
+    start = _mid_single_support(talos_smoke[2], PUSHED_STEP)  # 1.778 s
+    path = _pushed(scenarios_dir, tmp_path, "talos_smoke", start, (0.0, 1500.0, 0.0), 0.2)
     out = tmp_path / "out"
     assert main(["run", str(path), "--out", str(out), "--quiet"]) == 1
     summary = json.loads((out / "summary.json").read_text())
@@ -105,30 +121,48 @@ def test_export_mjcf(tmp_path, scenarios_dir):
 
 
 # ---- slow suite ---------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def flat_walks(scenarios_dir):
+    """name -> summary of the calm 10-step walk, run once for the walk test and the push times."""
+    from tools.summary import summarise
+
+    cache = {}
+
+    def get(name: str) -> dict:
+        if name not in cache:
+            cache[name] = summarise(run_scenario(load(scenarios_dir / f"{name}.toml")))
+        return cache[name]
+
+    return get
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name,zmp_mean", [("talos_flat", 0.01), ("g1_flat", 0.01)])
-def test_ten_step_flat_walk(name, zmp_mean, scenarios_dir):
-    from tools.summary import summarise
-
-    result = run_scenario(load(scenarios_dir / f"{name}.toml"))
-    summary = summarise(result)
-    _check_walk(summary, landing_tolerance=0.015, zmp_mean=zmp_mean)
+def test_ten_step_flat_walk(name, zmp_mean, flat_walks):
+    _check_walk(flat_walks(name), landing_tolerance=0.015, zmp_mean=zmp_mean)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name,start,force,duration", [
-    ("talos_flat", TALOS_MID_SINGLE_SUPPORT, (0.0, 100.0, 0.0), 0.1),  # 10 N s, both ways
-    ("talos_flat", TALOS_MID_SINGLE_SUPPORT, (0.0, -100.0, 0.0), 0.1),
-    ("g1_flat", G1_MID_SINGLE_SUPPORT, (0.0, 30.0, 0.0), 0.1),  # 3 N s, both ways
-    ("g1_flat", G1_MID_SINGLE_SUPPORT, (0.0, -30.0, 0.0), 0.1),
+@pytest.mark.parametrize("name,force,duration", [
+    ("talos_flat", (0.0, 100.0, 0.0), 0.1),  # 10 N s, both ways
+    ("talos_flat", (0.0, -100.0, 0.0), 0.1),
+    ("g1_flat", (0.0, 30.0, 0.0), 0.1),  # 3 N s, both ways
+    ("g1_flat", (0.0, -30.0, 0.0), 0.1),
 ])
-def test_lateral_push_at_mid_single_support(name, start, force, duration, tmp_path, scenarios_dir):
+def test_lateral_push_at_mid_single_support(name, force, duration, flat_walks, tmp_path, scenarios_dir):
     from tools.summary import summarise
 
+    start = _mid_single_support(flat_walks(name), PUSHED_STEP)
     result = run_scenario(load(_pushed(scenarios_dir, tmp_path, name, start, force, duration)))
     summary = summarise(result)
     assert summary["completed"], summary["fall_reason"]
-    assert np.isclose(np.abs(result.trace["push"][:, 1]).sum() * 1e-3, abs(force[1]) * duration, rtol=0.02)
+    # the push acts in whole ticks, exactly its duration, from its start, inside step 2's single support
+    pushed = np.flatnonzero(np.abs(result.trace["push"][:, 1]) > 0.0)
+    dt = result.trace.dt
+    assert pushed[0] == round(start / dt) and len(pushed) == round(duration / dt) == pushed[-1] - pushed[0] + 1
+    np.testing.assert_allclose(result.trace["push"][pushed, 1], force[1], rtol=1e-12)
+    lift, landing = (_lift_and_landing(summary, PUSHED_STEP))
+    assert lift < pushed[0] * dt and pushed[-1] * dt < landing
 
 
 @pytest.mark.slow

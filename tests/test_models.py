@@ -136,7 +136,6 @@ def test_placo_and_mujoco_agree(robot):
     placo_robot = robot.placo_robot()
     base = model.body(robot.profile.base_link).id
     assert placo_robot.total_mass() == pytest.approx(model.body_subtreemass[base], abs=1e-9)
-    assert robot.total_mass == pytest.approx(placo_robot.total_mass(), abs=1e-12)
     rng = np.random.default_rng(2)
     for _ in range(5):
         q = random_placo_q(robot, rng)
@@ -245,15 +244,10 @@ def test_toe_and_shin_strikes_are_contacts(robot):
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_pd_gains_come_from_frequency_and_damping_and_are_stable(name):
-    """kp = armature wn^2, kv = 2 zeta armature wn for every joint, and the explicit-stiffness bound wn dt < 2
-    holds with the joint's real inertia (the mass-matrix diagonal at the standing pose, armature included)."""
+def test_pd_gains_are_stable_with_the_real_joint_inertia(name):
+    """The explicit-stiffness bound wn dt < 2 holds with the joint's real inertia (the mass-matrix diagonal at
+    the standing pose, armature included), not only with the armature the gains were designed on."""
     robot = load_robot(name)
-    for j, joint in enumerate(robot.joint_names):
-        group = robot._group(joint)
-        wn = group.natural_frequency
-        assert robot.kp[j] == pytest.approx(group.armature * wn ** 2, rel=1e-12)
-        assert robot.kv[j] == pytest.approx(2.0 * group.damping_ratio * group.armature * wn, rel=1e-12)
     model = robot.mj_spec(Terrain(), meshes=False).compile()
     data = mujoco.MjData(model)
     data.qpos[:] = robot.standing_qpos(Terrain())

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from conftest import max_desired_zmp_outside
 from controller.types import EventKind
 from tools.cli import lateral_sway
 from tools.loop import run_scenario
@@ -31,7 +32,7 @@ def test_every_step_lands_on_time_on_its_point(foot_guided_runs, case):
     for landing in r.walker.landings:
         assert landing.error <= LANDING_TOLERANCE[case]
         assert landing.step_duration == pytest.approx(STEP_DURATION[case], abs=1e-12)  # no extension needed
-    assert r.walker.max_zmp_outside_support == 0.0
+    assert max_desired_zmp_outside(r) <= 0.0  # from the trace: the desired ZMP never left the soles
     assert not {e.kind for e in r.walker.events} & {EventKind.EXTENSION, EventKind.EXTENSION_FAILED}
 
 

@@ -6,7 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from conftest import mid_single_support_tick, single_support_windows
+from conftest import max_desired_zmp_outside, mid_single_support_tick, single_support_windows
 from controller.support import Side, SupportRegion
 from controller.types import EventKind, Phase
 from tools.loop import run_scenario
@@ -63,26 +63,13 @@ def test_the_foot_lifts_off_at_the_first_tick_the_desired_zmp_is_in_the_pivot_so
     assert tr["left_foot"][lifts[0].tick + 50, 2] > 0.0  # and then the foot rises
 
 
-def _max_desired_zmp_outside(result) -> float:
-    """[m] how far the traced desired ZMP got outside the soles on the ground (pivot sole in single support,
-    hull of both otherwise), from the trace's feet: not the walker's own bookkeeping."""
-    tr, sole, worst = result.trace, result.scenario.sole, 0.0
-    for k in range(tr.n):
-        if tr["phase"][k, 0] == Phase.SINGLE_SUPPORT.index:
-            feet = [tr.foot(Side.RIGHT if tr["swing"][k, 0] == 0 else Side.LEFT)[k]]
-        else:
-            feet = [tr.foot(Side.LEFT)[k], tr.foot(Side.RIGHT)[k]]
-        worst = max(worst, SupportRegion.of_soles(sole, feet).signed_distance(tr["zmp_desired"][k]))
-    return worst
-
-
 def test_duration_extension_keeps_the_desired_zmp_inside(tmp_path):
     # A long, fast first step from a standing start: at T = 0.3 s the law needs the ZMP outside the soles.
     steps = [{"foot": "left", "at": [0.30, 0.10, 0.0]}, {"foot": "right", "at": [0.30, -0.05, 0.0]}]
     sc = _scenario(tmp_path, 0.3, steps)
     r = run_scenario(sc)
     assert any(e.kind is EventKind.EXTENSION for e in r.walker.events)
-    assert _max_desired_zmp_outside(r) <= 0.0
+    assert max_desired_zmp_outside(r) <= 0.0
     assert r.walker.landings[0].step_duration > 0.3  # measured 0.475 s
     assert r.completed
     for landing in r.walker.landings:
@@ -95,8 +82,8 @@ def test_without_extension_the_same_case_leaves_the_support(tmp_path, monkeypatc
     monkeypatch.setattr(FootGuidedPlanner, "extends", False)
     steps = [{"foot": "left", "at": [0.30, 0.10, 0.0]}, {"foot": "right", "at": [0.30, -0.05, 0.0]}]
     r = run_scenario(_scenario(tmp_path, 0.3, steps))
-    assert _max_desired_zmp_outside(r) > 0.01
-    assert r.walker.max_zmp_outside_support == pytest.approx(_max_desired_zmp_outside(r), abs=1e-12)
+    assert max_desired_zmp_outside(r) > 0.01
+    assert r.walker.max_zmp_outside_support == pytest.approx(max_desired_zmp_outside(r), abs=1e-12)
 
 
 def test_a_push_changes_the_command_from_the_tick_after_it_starts(calm, tmp_path):
