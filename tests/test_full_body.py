@@ -139,7 +139,8 @@ def flat_walks(scenarios_dir):
 @pytest.mark.slow
 @pytest.mark.parametrize("name,zmp_mean", [("talos_flat", 0.01), ("g1_flat", 0.01)])
 def test_ten_step_flat_walk(name, zmp_mean, flat_walks):
-    _check_walk(flat_walks(name), landing_tolerance=0.015, zmp_mean=zmp_mean)
+    # measured: landings <= 3.3e-5 m (TALOS), 5.1e-5 m (G1) off (issue 3 asks 1.5 cm); ZMP mean 7.3 / 6.6 mm
+    _check_walk(flat_walks(name), landing_tolerance=2e-4, zmp_mean=zmp_mean)
 
 
 @pytest.mark.slow
