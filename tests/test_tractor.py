@@ -32,7 +32,7 @@ def test_nurbs_derivative_matches_finite_differences():
         _, d = curve.evaluate(s)
         e = 1e-6
         fd = (curve.evaluate(s + e)[0] - curve.evaluate(s - e)[0]) / (2 * e)
-        assert np.allclose(d, fd, atol=1e-6)
+        assert np.allclose(d, fd, rtol=0.0, atol=1e-8)  # measured <= 2.2e-9
     assert np.allclose(curve.evaluate(0.0)[0], curve.control_points[0])
     assert np.allclose(curve.evaluate(1.0)[0], curve.control_points[-1])
 
@@ -45,14 +45,14 @@ def test_tractor_arrives_at_landing_and_the_foot_catches_up(T):
     assert tractor.state.s == pytest.approx(1.0, abs=1e-9) and tractor.state.s_rate == pytest.approx(0.0, abs=1e-9)
     assert s[int(0.9 * len(s))] < 1.0  # delivered on time, not early
     assert np.all(np.diff(s) >= -1e-9)  # never runs backwards on an undisturbed swing
-    assert np.linalg.norm(p - landing) < 2e-3
+    assert np.linalg.norm(p - landing) < 2e-3  # measured 1.9e-3 m at T 0.3 s down to 4.5e-5 m at 1.4 s
 
 
 def test_a_knocked_foot_is_towed_back():
     landing = np.array([0.25, 0.05, 0.0])
     path = swing_path(np.array([0.0, 0.05, 0.0]), landing, None, 0.03, HEEL, TOE)
     _, p, _, _ = _swing(path, 0.8, kick=np.array([0.0, 0.5, 0.3]))  # 0.5 m/s sideways, 0.3 up
-    assert np.linalg.norm(p - landing) < 2e-3
+    assert np.linalg.norm(p - landing) < 1e-3  # measured 3.0e-4 m (undisturbed at T 0.8 s: 2.5e-4 m)
 
 
 def test_flat_ground_still_lifts_the_foot():
