@@ -65,7 +65,7 @@ def test_preview_gains_shape_and_decay(control):
     assert Gp[0] == pytest.approx(-control.gains["Gi"], rel=1e-9)
     assert abs(Gp[-1]) < 1e-3 * abs(Gp[0])
     # A constant reference shift equals a COM shift: Gx[0] + sum Gp -> 0 as the horizon grows (truncation here).
-    assert abs(control.gains["Gx"][0] + Gp.sum()) < 1e-3 * control.gains["Gx"][0]
+    assert abs(control.gains["Gx"][0] + Gp.sum()) < 5e-4 * control.gains["Gx"][0]  # measured 1.1e-4
 
 
 def test_preview_window_pads_with_the_last_sample():
@@ -104,9 +104,10 @@ def test_tracking_on_the_exact_cart_table(control):
         assert np.allclose(zmp_model[k], zmp_desired, rtol=0, atol=1e-12)
     error = zmp_model[:-1] - ref[1:]
     final_zmp = ref[-1]
-    assert np.all(abs(error[-1]) < 1e-3)
-    assert np.all(abs(error[away_from_jumps(ref[1:], 100)]) < 1e-3)  # also while walking, off the jumps
-    assert np.all(abs(com[k_stand + round(2.0 / DT):] - final_zmp) < 2e-3)
+    # measured: 2.2e-14 m at the end, 2.6e-5 m while walking off the jumps, COM 6.5e-7 m from the final ZMP
+    assert np.all(abs(error[-1]) < 1e-12)
+    assert np.all(abs(error[away_from_jumps(ref[1:], 100)]) < 1e-4)  # also while walking, off the jumps
+    assert np.all(abs(com[k_stand + round(2.0 / DT):] - final_zmp) < 5e-6)
     assert np.allclose(control.jerk, jerk, rtol=1e-9, atol=1e-9)
 
 
@@ -133,8 +134,8 @@ def simulate_point_mass(control, ref, offset_window=None, offset=np.array([0.01,
 def test_closed_loop_point_mass_tracks(control):
     ref, _ = walking_reference()
     error = simulate_point_mass(control, ref)
-    assert np.all(abs(error[away_from_jumps(ref, 50)]) < 5e-3)
-    assert np.all(abs(error[-1]) < 1e-4)
+    assert np.all(abs(error[away_from_jumps(ref, 50)]) < 2e-3)  # measured 5.7e-4 m
+    assert np.all(abs(error[-1]) < 1e-9)  # measured 2.5e-11 m
 
 
 def test_integral_action_rejects_a_zmp_offset(control):
@@ -143,7 +144,7 @@ def test_integral_action_rejects_a_zmp_offset(control):
     k_stop = k_start + round(0.4 / DT)
     error = simulate_point_mass(control, ref, offset_window=(k_start, k_stop))
     assert np.max(abs(error[k_start:k_stop + 1])) > 5e-3  # the disturbance did show up
-    assert np.all(abs(error[k_stop + round(1.5 / DT):]) < 2e-3)
+    assert np.all(abs(error[k_stop + round(1.5 / DT):]) < 5e-6)  # measured 7.3e-7 m (during: 2.6e-2 m)
 
 
 # ------------------------------------------------------------------------------------------------------------------
