@@ -165,7 +165,7 @@ def test_floats_and_arrays_agree():
                         p_landing=np.array([0.12, 0.02]), **args)
     x = fg.desired_zmp(0.01, 0.1, p_pivot=0.0, p_landing=0.12, **args)
     y = fg.desired_zmp(-0.02, 0.2, p_pivot=-0.05, p_landing=0.02, **args)
-    assert xy.shape == (2,) and xy[0] == pytest.approx(x) and xy[1] == pytest.approx(y)
+    assert xy.shape == (2,) and xy[0] == x and xy[1] == y  # the same operations, element-wise
 
 
 def test_zeta_from_height():
