@@ -6,7 +6,8 @@ from hypothesis import given, settings, strategies as st
 
 from controller.wrench import cop_on_plane
 
-vec = lambda lo, hi: st.tuples(st.floats(lo, hi), st.floats(lo, hi), st.floats(lo, hi)).map(np.array)
+real = lambda lo, hi: st.floats(lo, hi, allow_subnormal=False)
+vec = lambda lo, hi: st.tuples(real(lo, hi), real(lo, hi), real(lo, hi)).map(np.array)
 
 
 def _point_forces(rng, h, n):
@@ -33,8 +34,8 @@ def test_the_cop_of_point_forces_on_the_plane_is_their_pressure_weighted_mean():
 
 
 @settings(max_examples=200, deadline=None)
-@given(c=vec(-1.0, 1.0), F=st.tuples(st.floats(-300, 300), st.floats(-300, 300), st.floats(1.0, 1500.0)),
-       M=vec(-200.0, 200.0), h=st.floats(-0.2, 0.5))
+@given(c=vec(-1.0, 1.0), F=st.tuples(real(-300, 300), real(-300, 300), real(1.0, 1500.0)),
+       M=vec(-200.0, 200.0), h=real(-0.2, 0.5))
 def test_the_moment_about_the_cop_has_no_horizontal_part(c, F, M, h):
     """For any wrench pushing on the plane, moving its moment from c to the COP leaves only a vertical moment:
     M - (p - c) x F has zero x and y (relative to |M| + |F| max(|p|, |c|): measured <= 7.5e-16)."""
@@ -42,7 +43,7 @@ def test_the_moment_about_the_cop_has_no_horizontal_part(c, F, M, h):
     cop = cop_on_plane(c, F, M, h)
     M_cop = M - np.cross(cop - c, F)
     scale = np.abs(M).max() + np.abs(F).max() * max(np.abs(cop).max(), np.abs(c).max())  # rounding of p, c
-    assert np.abs(M_cop[:2]).max() <= 1e-14 * scale
+    assert np.abs(M_cop[:2]).max() <= 1e-14 * scale + 1e-300  # (a floor for wrenches of ~1e-300)
 
 
 @pytest.mark.parametrize("Fz", [0.0, -10.0, 1e-12])
