@@ -38,3 +38,39 @@ def walk_terrain(path: Path, out: Path, max_landing_error: float = 0.02) -> dict
         lo, hi = sc.terrain.tread_bounds(landing["planned"][0])
         assert lo <= x - sole.heel_to_point and x + sole.toe_from_point <= hi  # the sole fully on its tread
     return summary
+
+
+def single_support_windows(events) -> list[tuple[int, int]]:
+    """(lift-off tick, landing tick) of every step of a run, read from its events (LIFT_OFF, then LANDING)."""
+    from controller.types import EventKind
+
+    windows, lift = [], None
+    for e in events:
+        if e.kind is EventKind.LIFT_OFF:
+            lift = e.tick
+        elif e.kind is EventKind.LANDING and lift is not None:
+            windows.append((lift, e.tick))
+            lift = None
+    return windows
+
+
+def mid_single_support_tick(result, step: int) -> int:
+    """The tick in the middle of step `step`'s (1-based) single support in a run, from its events."""
+    lift, landing = single_support_windows(result.walker.events)[step - 1]
+    return (lift + landing) // 2
+
+
+def max_desired_zmp_outside(result) -> float:
+    """[m] how far the traced desired ZMP got outside the soles on the ground (the pivot sole in single support,
+    the hull of both otherwise), from the trace's feet and phases, not from the walker's own counter."""
+    from controller.support import Side, SupportRegion
+    from controller.types import Phase
+
+    tr, sole, worst = result.trace, result.scenario.sole, 0.0
+    for k in range(tr.n):
+        if tr["phase"][k, 0] == Phase.SINGLE_SUPPORT.index:
+            feet = [tr.foot(Side.RIGHT if tr["swing"][k, 0] == 0 else Side.LEFT)[k]]
+        else:
+            feet = [tr.foot(Side.LEFT)[k], tr.foot(Side.RIGHT)[k]]
+        worst = max(worst, SupportRegion.of_soles(sole, feet).signed_distance(tr["zmp_desired"][k]))
+    return worst
