@@ -58,6 +58,7 @@ class Walker:
         self.extension_count = 0  # duration extensions over the run
         self._step_extension_ticks = 0  # ticks added to the current step by extensions
         self.tick_ns = {"law": 0, "swing": 0}  # wall time of the last tick's law and swing stages [ns]
+        self._lead_ticks = self._ticks(params.touchdown_lead)  # the law's horizon ends this early
 
     # ---- helpers ----------------------------------------------------------------------------------
     def _ticks(self, duration: float) -> int:
@@ -131,10 +132,14 @@ class Walker:
                           np.asarray(step.p_world, dtype=float), est.p_world_foot[step.side].copy(), cp)
         self.landings.append(landing)
         extended = self._step_extension_ticks * self.params.dt
+        # The law aims at its own target (cp_offset: ahead of the landing point), at the scheduled landing tick.
+        cp_target = self._cp_target(step, self._zeta(p_com, pivot_z))
         self.record_event(k, "landing", f"{step.side.value} foot landed: error {landing.error * 1e3:.2f} mm, "
                     f"capture-point error {landing.cp_error * 1e3:.2f} mm"
                     + (f", step extended by {extended * 1e3:.0f} ms in all" if extended > 0 else ""),
-                    foot=step.side.value, error=landing.error, cp_error=landing.cp_error, extended=extended)
+                    foot=step.side.value, error=landing.error, cp_error=landing.cp_error, extended=extended,
+                    cp_target=cp_target.tolist(), cp_target_error=float(np.linalg.norm(cp - cp_target)),
+                    scheduled_tick=self._landing_tick - self._lead_ticks)
         self._step_extension_ticks = 0
         self.step_index += 1
         self.tractor = None
@@ -150,7 +155,7 @@ class Walker:
         swing, pivot = step.side, step.side.other
         p_pivot = est.p_world_foot[pivot]
         zeta = self._zeta(est.p_world_com, p_pivot[2])
-        remaining = max(self._landing_tick - k, 1)
+        remaining = max(self._landing_tick - k - self._lead_ticks, 1)
         ctx = StepContext(k, p.dt, zeta, est.p_world_com[:2], est.v_world_com[:2],
                           None if est.a_world_com is None else est.a_world_com[:2],
                           p_pivot[:2], self._cp_target(step, zeta), remaining)
@@ -224,7 +229,7 @@ class Walker:
                 return self._modify_landing(k, ctx, zmp, com_acc, region, outside)
             return zmp, com_acc, region, outside
         ticks = max(int(math.ceil(T_new / p.dt - 1e-9)), ctx.remaining_ticks)
-        self._landing_tick = k + ticks
+        self._landing_tick = k + ticks + self._lead_ticks
         ctx.remaining_ticks = ticks
         zmp, com_acc = self.planner.desired(ctx)
         self.extension_count += 1

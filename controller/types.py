@@ -97,6 +97,9 @@ class WalkParams:
     modify_landing: bool = True  # move the landing point when no extension keeps the ZMP inside (pushes)
     max_step_length: float = 1.0  # [m] reach from the pivot foot for a modified landing point
     touchdown_depth: float = 0.0  # [m] the swing path ends this far below the landing point: touch down early
+    # [s] the law's horizon ends this long before the swing's T: the touchdown that ends the step comes about
+    # this early (touchdown_depth), and the capture point, moving fast at landing, must be on target by then
+    touchdown_lead: float = 0.0
     first_step_extra: float = 0.0  # [s] added to T of the first step (from standing the CP must first reach the pivot)
     cp_offset: bool = False  # aim the law at the periodic-gait capture point toward the next step, not the landing
     # Raise the swing path's top until the towed foot (predicted at lift-off, eq. 32 lags the tractor) clears

@@ -40,6 +40,7 @@ class FullBodyParams:
 
     wbc: WbcParams = WbcParams()
     touchdown_depth: float = 0.005  # [m] the swing path ends this far under the landing point
+    touchdown_lead: float = 0.0  # [s] the law lands the capture point this long before the swing's T
     min_swing_duration: float = 0.3  # [s]
     first_step_extra: float = 0.0  # [s] added to the first step's T (narrow soles: the CP reaches the pivot late)
     # The walker's landing-point modification (step out when no extension helps) is off: on the G1 a 2 mm
@@ -68,7 +69,7 @@ PARAMS = {
                                       stance_ankle_gain=0.3, zmp_compensation_time=0.01,
                                       zmp_compensation_max=0.1, zmp_compensation_hold=0.0,
                                       zmp_compensation_reset=False, com_height_lead_down=True,
-                                      com_height_lead_up=1.0)),
+                                      com_height_lead_up=1.0), touchdown_lead=0.019),
     # G1 (0.06 m wide soles): from standing the desired ZMP enters the pivot sole only ~0.52 s into the first
     # step whatever T is (COM-ZMP model), so the first step gets 0.5 s more for a usable swing.
     # ZMP compensation bound 0.1 m (default 0.04): the swing leg's multibody ZMP shift reaches ~8 cm before
@@ -124,6 +125,7 @@ def run_full_body(sc: Scenario, planner_name: str = "foot_guided", seed: int = 0
                         tractor_mass=sc.walk.tractor_mass, tractor_alpha=sc.walk.tractor_alpha,
                         sole=robot.sole_shape, landing_by_contact=True,
                         min_swing_duration=cfg.min_swing_duration, touchdown_depth=cfg.touchdown_depth,
+                        touchdown_lead=cfg.touchdown_lead,
                         max_step_length=max_step_length(sc.robot), first_step_extra=cfg.first_step_extra,
                         modify_landing=cfg.modify_landing, cp_offset=cfg.cp_offset,
                         tow_clearance=cfg.tow_clearance, tow_clearance_up=cfg.tow_clearance_up)
