@@ -70,7 +70,7 @@ PARAMS = {
                                       zmp_compensation_max=0.1, zmp_compensation_hold=0.0,
                                       zmp_compensation_reset=False, com_height_lead_down=True,
                                       com_height_lead_up=1.0, com_pull_position=5.0, com_pull_velocity=5.0),
-                          touchdown_lead=0.019),
+                          touchdown_lead=0.010),
     # G1 (0.06 m wide soles): from standing the desired ZMP enters the pivot sole only ~0.52 s into the first
     # step whatever T is (COM-ZMP model), so the first step gets 0.5 s more for a usable swing.
     # ZMP compensation bound 0.1 m (default 0.04): the swing leg's multibody ZMP shift reaches ~8 cm before
