@@ -183,7 +183,7 @@ class Walker:
         t_swing = time.perf_counter_ns()
         self.tick_ns["law"] = t_swing - t_law
         if self.phase == SINGLE and self._retarget_swing:
-            self._start_tractor(est.p_world_foot[swing], k)
+            self._reaim_tractor(k)
         if self.phase == SINGLE:
             p_ref, v_ref, a_ref = self.tractor.step((self._landing_tick - k) * p.dt, p.dt,
                                                     est.p_world_foot[swing], est.v_world_foot[swing])
@@ -225,7 +225,7 @@ class Walker:
                             f"no step duration puts the desired ZMP inside the support ({outside * 1e3:.1f} mm out)",
                             outside=outside)
                 self._extension_failed_reported = True
-            if p.modify_landing and self.planner.extends:
+            if self.planner.extends and self._may_modify(ctx, outside):
                 return self._modify_landing(k, ctx, zmp, com_acc, region, outside)
             return zmp, com_acc, region, outside
         ticks = max(int(math.ceil(T_new / p.dt - 1e-9)), ctx.remaining_ticks)
@@ -239,17 +239,37 @@ class Walker:
         self._step_extension_ticks += ticks - int(round(T / p.dt))
         return zmp, com_acc, region, max(region.signed_distance(zmp), 0.0)
 
+    def _may_modify(self, ctx, outside: float) -> bool:
+        """Landing-point modification is on, the ZMP is out by more than the dead band, and time is left."""
+        p = self.params
+        return (p.modify_landing and outside > p.modify_landing_deadband
+                and ctx.remaining_ticks * p.dt >= p.modify_landing_min_time)
+
     def _modify_landing(self, k, ctx, zmp, com_acc, region, outside):
         """Move the landing point so that the law's ZMP becomes the support point nearest its demand."""
         p = self.params
         step = self.current_step
         edge = region.closest_point(zmp)
-        inward = ctx.p_pivot - edge
+        # Inward along the violated edge's normal only: a step toward the pivot point would also move the
+        # component that was inside, and the landing with it (by the law's sensitivity, ~e^(zeta T)/2).
+        inward = edge - zmp
         norm = float(np.linalg.norm(inward))
-        aim = edge + inward * min(MODIFIED_ZMP_MARGIN / norm, 1.0) if norm > 0.0 else edge
-        target = landing.landing_for_zmp(ctx.cp, ctx.zeta, ctx.remaining_ticks, p.dt, ctx.p_pivot, aim)
+        aim = edge + inward * (MODIFIED_ZMP_MARGIN / norm) if norm > 0.0 else edge
+        if not region.contains(aim):
+            aim = edge
+        cp_target = landing.landing_for_zmp(ctx.cp, ctx.zeta, ctx.remaining_ticks, p.dt, ctx.p_pivot, aim)
+        target = self._landing_for_cp_target(cp_target, ctx.zeta)
+        old = np.asarray(step.p_world, dtype=float)[:2]
+        if math.isfinite(p.modify_landing_rate):
+            move = target - old
+            limit, dist = p.modify_landing_rate * p.dt, float(np.linalg.norm(move))
+            if dist > limit:
+                target = old + move * (limit / dist)
         target = landing.reachable_landing(target, ctx.p_pivot, step.side, p.sole, p.max_step_length)
-        if float(np.linalg.norm(target - ctx.p_landing)) < 1e-4:
+        if self.ground is not None and hasattr(self.ground, "tread_bounds"):
+            target[0] = landing.on_tread(target[0], float(step.p_world[0]), self.ground, p.sole,
+                                         p.modify_landing_tread_margin)
+        if float(np.linalg.norm(target - old)) < 1e-4:
             return zmp, com_acc, region, outside
         z = float(self.ground.height_at(target[0])) if self.ground is not None else float(step.p_world[2])
         new = Footstep(step.side, np.array([target[0], target[1], z]))
@@ -260,17 +280,38 @@ class Walker:
         self._extension_failed_reported = False  # a later failure in this step is news again
         if self.tractor is not None:  # re-aim the swing at the new landing point from where the foot is
             self._retarget_swing = True
-        ctx.p_landing = target
+        ctx.p_landing = self._cp_target(new, ctx.zeta)
         zmp, com_acc = self.planner.desired(ctx)
         return zmp, com_acc, region, max(region.signed_distance(zmp), 0.0)
+
+    def _landing_for_cp_target(self, cp_target: np.ndarray, zeta: float) -> np.ndarray:
+        """The landing point [m] (x-y) whose `_cp_target` is cp_target: its inverse (identity without cp_offset).
+        Per axis cp = x + (x_next - x) / d, d = e^(zeta T) - 1 (x) or + 1 (y)."""
+        following = self.step_index + 1
+        if not self.params.cp_offset or following >= len(self.steps):
+            return np.asarray(cp_target, dtype=float).copy()
+        growth = math.exp(zeta * self.params.step_duration)
+        d = np.array([growth - 1.0, growth + 1.0])
+        x_next = np.asarray(self.steps[following].p_world, dtype=float)[:2]
+        return (np.asarray(cp_target, dtype=float) - x_next / d) / (1.0 - 1.0 / d)
 
     def _lift_off(self, k: int, est: Estimate, swing: Side) -> None:
         p = self.params
         step = self.current_step
-        path = self._start_tractor(est.p_world_foot[swing], k)
+        self._p_takeoff = np.asarray(est.p_world_foot[swing], dtype=float).copy()
+        path = self._start_tractor(self._p_takeoff, k)
         self.phase = SINGLE
         self._lift_tick = k
         self.record_event(k, "lift_off", f"{swing.value} foot lifted off", foot=swing.value, path=path.sample(48))
+
+    def _reaim_tractor(self, k: int) -> None:
+        """Re-aim the swing at a moved landing point: a path from the takeoff point to the new landing, the
+        tractor keeping its progress along it (a new path from the foot in mid-air climbs to the clearance again
+        and restarts the tow: small modifications every tick then threw the foot off)."""
+        state = self.tractor.state
+        self._start_tractor(self._p_takeoff, k)
+        self.tractor.state = state
+        self.tractor.position, self.tractor._tangent = self.tractor.path.evaluate(state.s)
 
     def _start_tractor(self, p_world_foot: np.ndarray, k: int):
         """A tractor on a new path from the foot's current point to the current step's landing point (tick k)."""

@@ -42,3 +42,14 @@ def reachable_landing(p_landing, p_pivot, side: Side, sole: SoleShape, max_step_
     if dist > max_step_length:
         p = pivot + delta * (max_step_length / dist)
     return p
+
+
+def on_tread(x_landing: float, x_planned: float, ground, sole: SoleShape, margin: float) -> float:
+    """Keep a modified landing's x [m] on the tread of the planned landing x_planned [m]: its sole (heel and toe
+    extents) at least `margin` [m] inside that tread's edges (`ground.tread_bounds`)."""
+    lo, hi = ground.tread_bounds(x_planned)
+    lo += sole.heel_to_point + margin
+    hi -= sole.toe_from_point + margin
+    if lo > hi:
+        return x_planned
+    return min(max(x_landing, min(lo, x_planned)), max(hi, x_planned))

@@ -6,6 +6,8 @@ each tick; the controller answers with a `Command`. World frame, SI units throug
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -96,6 +98,13 @@ class WalkParams:
     min_swing_duration: float = 0.2  # [s] a lift-off later than T - this delays the landing
     modify_landing: bool = True  # move the landing point when no extension keeps the ZMP inside (pushes)
     max_step_length: float = 1.0  # [m] reach from the pivot foot for a modified landing point
+    # Guards of the landing-point modification (defaults: none, the point mass's exact plant needs none). A real
+    # robot's desired ZMP grazes the sole edge by millimetres, and early in a step the law's sensitivity to the
+    # landing point is ~e^(zeta T)/2: a 2 mm excursion would move the landing centimetres.
+    modify_landing_deadband: float = 0.0  # [m] the desired ZMP must be this far outside the support to move it
+    modify_landing_min_time: float = 0.0  # [s] no modification with less time than this left (too late to re-aim)
+    modify_landing_rate: float = math.inf  # [m/s] the most the landing point moves per second
+    modify_landing_tread_margin: float = 0.0  # [m] a modified sole stays this far inside its tread's edges
     touchdown_depth: float = 0.0  # [m] the swing path ends this far below the landing point: touch down early
     # [s] the law's horizon ends this long before the swing's T: the touchdown that ends the step comes about
     # this early (touchdown_depth), and the capture point, moving fast at landing, must be on target by then

@@ -43,9 +43,13 @@ class FullBodyParams:
     touchdown_lead: float = 0.0  # [s] the law lands the capture point this long before the swing's T
     min_swing_duration: float = 0.3  # [s]
     first_step_extra: float = 0.0  # [s] added to the first step's T (narrow soles: the CP reaches the pivot late)
-    # The walker's landing-point modification (step out when no extension helps) is off: on the G1 a 2 mm
-    # excursion of the desired ZMP at lift-off moved the landing 7 cm outward; TALOS takes 10 N s without it.
+    # The walker's landing-point modification (step out when no extension helps), off by default: on the G1 a
+    # 2 mm excursion of the desired ZMP at lift-off moved the landing 7 cm; the guards below bound it.
     modify_landing: bool = False
+    modify_landing_deadband: float = 0.0  # [m] guards of the modification (controller.types.WalkParams)
+    modify_landing_min_time: float = 0.0  # [s]
+    modify_landing_rate: float = float("inf")  # [m/s]
+    modify_landing_tread_margin: float = 0.0  # [m]
     cp_offset: bool = True  # the law aims at the periodic-gait capture point (controller.gait._cp_target)
     tow_clearance: bool = False  # raise the swing path until the predicted towed foot clears the edges
     tow_clearance_up: bool = False  # the same on step ups only
@@ -65,12 +69,20 @@ PARAMS = {
     # and every joint saturated: 5 x 0.05 m fell at step 6 (0.08 / 0.10 / 0.12 m at steps 4-5); with it all
     # complete (0.5: 0.10 m falls). tow_clearance_up stays off: it removed the 2-3 riser strikes at 0.10-0.12 m
     # but blocks.toml then fell at its 0.05 m step down (as with tow_clearance).
+    # Law horizon lead 0.010 s: the contact touchdown comes ~19 ms before T (touchdown_depth) while the capture
+    # point moves ~0.7 m/s; CP error at touchdown p95 18 -> 9.5 mm on talos_flat (0.019 s: 1.6 mm, but an
+    # outward 10 N s lateral push then fell). Reference COM pulled toward the measured state at 5/s: the open-
+    # loop reference no longer holds a pushed robot back (forward 20 N s and backward 30 N s survived only with
+    # it). Landing-point modification with a 10 mm dead band, none in the last 0.1 s, at most 5 m/s, soles
+    # 0.02 m inside their tread: mid-single-support pushes survived 15 / 25 N s outward / inward lateral, 25 N s
+    # forward (10 / 15 / 20 without); the dead band at 2 mm made the blocks scene fall.
     "talos": FullBodyParams(WbcParams(fixed_joints=r"^(arm|gripper|head)_", ankle_joints=r"^leg_{side}_[56]_joint",
                                       stance_ankle_gain=0.3, zmp_compensation_time=0.01,
                                       zmp_compensation_max=0.1, zmp_compensation_hold=0.0,
                                       zmp_compensation_reset=False, com_height_lead_down=True,
                                       com_height_lead_up=1.0, com_pull_position=5.0, com_pull_velocity=5.0),
-                          touchdown_lead=0.010),
+                          touchdown_lead=0.010, modify_landing=True, modify_landing_deadband=0.01,
+                          modify_landing_min_time=0.1, modify_landing_rate=5.0, modify_landing_tread_margin=0.02),
     # G1 (0.06 m wide soles): from standing the desired ZMP enters the pivot sole only ~0.52 s into the first
     # step whatever T is (COM-ZMP model), so the first step gets 0.5 s more for a usable swing.
     # ZMP compensation bound 0.1 m (default 0.04): the swing leg's multibody ZMP shift reaches ~8 cm before
@@ -129,6 +141,10 @@ def run_full_body(sc: Scenario, planner_name: str = "foot_guided", seed: int = 0
                         touchdown_lead=cfg.touchdown_lead,
                         max_step_length=max_step_length(sc.robot), first_step_extra=cfg.first_step_extra,
                         modify_landing=cfg.modify_landing, cp_offset=cfg.cp_offset,
+                        modify_landing_deadband=cfg.modify_landing_deadband,
+                        modify_landing_min_time=cfg.modify_landing_min_time,
+                        modify_landing_rate=cfg.modify_landing_rate,
+                        modify_landing_tread_margin=cfg.modify_landing_tread_margin,
                         tow_clearance=cfg.tow_clearance, tow_clearance_up=cfg.tow_clearance_up)
     plant.sense()
     est0 = plant.estimate()
