@@ -96,10 +96,15 @@ PARAMS = {
     # Blend weight 0.3 / 0.6 / 1: 13.2 / 11.2 / 8.5 mm at 20 ms; 5 ms: 5.3 mm; 40 ms: 11.7 mm. Tried and dropped:
     # stance-ankle admittance (ankle pitch/roll targets integrating desired - measured COP, leak 0.05-0.5 s):
     # fell at step 2-5 in all 8 variants (the ankle rotates the stiff body and the law's ZMP follows the COM).
+    # Landing-point modification (dead band 10 mm, none in the last 0.2 s, at most 2 m/s; with 0.1 s and 5 m/s
+    # a forward 8 N s push fell): mid-single-support pushes survived 6 / 8 N s inward / outward lateral (5 / 7
+    # without), forward 8 and backward 12 as without. No law-horizon lead: the goal-driven stairs fell with any.
     "g1": FullBodyParams(WbcParams(fixed_joints=r"_(shoulder|elbow|wrist)_", ankle_joints=r"^{side}_ankle_",
                                    stance_ankle_gain=0.3, zmp_compensation_max=0.1,
                                    com_pull_position=5.0, com_pull_velocity=5.0, zmp_compensation_measured=1.0,
-                                   zmp_compensation_time=0.01), first_step_extra=0.5),
+                                   zmp_compensation_time=0.01), first_step_extra=0.5,
+                       modify_landing=True, modify_landing_deadband=0.01, modify_landing_min_time=0.2,
+                       modify_landing_rate=2.0, modify_landing_tread_margin=0.03),
 }
 
 
