@@ -74,8 +74,9 @@ PARAMS = {
     # outward 10 N s lateral push then fell). Reference COM pulled toward the measured state at 5/s: the open-
     # loop reference no longer holds a pushed robot back (forward 20 N s and backward 30 N s survived only with
     # it). Landing-point modification with a 10 mm dead band, none in the last 0.1 s, at most 5 m/s, soles
-    # 0.02 m inside their tread: mid-single-support pushes survived 15 / 25 N s outward / inward lateral, 25 N s
-    # forward (10 / 15 / 20 without); the dead band at 2 mm made the blocks scene fall.
+    # 0.02 m inside their tread. All three together, talos_flat, 0.1 s pushes at mid single support of step 4:
+    # outward / inward lateral 20 / 25 N s, forward 30, backward 30 survived (main: 10 / 15 / 20 / 25 fell);
+    # a 2 mm dead band made the blocks scene fall. Late in single support (80%) 10 N s outward still falls.
     "talos": FullBodyParams(WbcParams(fixed_joints=r"^(arm|gripper|head)_", ankle_joints=r"^leg_{side}_[56]_joint",
                                       stance_ankle_gain=0.3, zmp_compensation_time=0.01,
                                       zmp_compensation_max=0.1, zmp_compensation_hold=0.0,
