@@ -75,7 +75,8 @@ PARAMS = {
     # loop reference no longer holds a pushed robot back (forward 20 N s and backward 30 N s survived only with
     # it). Landing-point modification with a 10 mm dead band, none in the last 0.1 s, at most 5 m/s, soles
     # 0.02 m inside their tread. All three together, talos_flat, 0.1 s pushes at mid single support of step 4:
-    # outward / inward lateral 20 / 25 N s, forward 30, backward 30 survived (main: 10 / 15 / 20 / 25 fell);
+    # outward / inward lateral 20 / 25 N s, forward 30, backward 30 survived (before: 10 lateral, 15 forward,
+    # 20 backward);
     # a 2 mm dead band made the blocks scene fall. Late in single support (80%) 10 N s outward still falls.
     "talos": FullBodyParams(WbcParams(fixed_joints=r"^(arm|gripper|head)_", ankle_joints=r"^leg_{side}_[56]_joint",
                                       stance_ankle_gain=0.3, zmp_compensation_time=0.01,
