@@ -61,6 +61,8 @@ class Walker:
         self.extension_count = 0  # duration extensions over the run
         self._step_extension_ticks = 0  # ticks added to the current step by extensions
         self.tick_ns = {"law": 0, "swing": 0}  # wall time of the last tick's law and swing stages [ns]
+        self._lead_ticks = self._ticks(params.touchdown_lead)  # the law's horizon ends this early
+        self._p_takeoff: np.ndarray | None = None  # [m] where the swing foot lifted off
         self._enter = {Phase.DOUBLE_SUPPORT: self._enter_double_support,
                        Phase.SINGLE_SUPPORT: self._enter_single_support, Phase.SETTLE: self._enter_settle}
         self._run = {Phase.DOUBLE_SUPPORT: self._run_double_support,
@@ -158,7 +160,9 @@ class Walker:
     # ---- SINGLE_SUPPORT ---------------------------------------------------------------------------
     def _enter_single_support(self, k: int, est: Estimate) -> None:
         swing = self.current_step.side
-        path = self._start_tractor(est.p_world_foot[swing], k, est.yaw_world_foot[swing])
+        self._p_takeoff = np.asarray(est.p_world_foot[swing], dtype=float).copy()
+        self._yaw_takeoff = float(est.yaw_world_foot[swing])
+        path = self._start_tractor(self._p_takeoff, k, self._yaw_takeoff)
         self._lift_tick = k
         self.record_event(k, EventKind.LIFT_OFF, foot=swing.value, path=path.sample(48))
 
@@ -169,8 +173,7 @@ class Walker:
         t_swing = time.perf_counter_ns()
         self.tick_ns["law"] = t_swing - t_law
         if self._retarget_swing:
-            swing = self.current_step.side
-            self._start_tractor(est.p_world_foot[swing], k, est.yaw_world_foot[swing])
+            self._reaim_tractor(k)
         self._tow(k, est, command)
         self.tick_ns["swing"] = time.perf_counter_ns() - t_swing
         return command
@@ -195,8 +198,12 @@ class Walker:
                           np.asarray(step.p_world, dtype=float), est.p_world_foot[step.side].copy(), cp,
                           step.yaw, float(est.yaw_world_foot[step.side]))
         self.landings.append(landing)
+        # The law aims at its own target (cp_offset: ahead of the landing point), by the scheduled landing tick.
+        cp_target = self._cp_target(step, self._zeta(p_com, est.p_world_foot[step.side.other][2]))
         self.record_event(k, EventKind.LANDING, foot=step.side.value, error=landing.error,
-                          cp_error=landing.cp_error, extended=self._step_extension_ticks * self.params.dt)
+                          cp_error=landing.cp_error, extended=self._step_extension_ticks * self.params.dt,
+                          cp_target=cp_target.tolist(), cp_target_error=float(np.linalg.norm(cp - cp_target)),
+                          scheduled_tick=self._landing_tick - self._lead_ticks)
         self._step_extension_ticks = 0
         self.step_index += 1
         self.tractor = None
@@ -231,7 +238,7 @@ class Walker:
         pivot = step.side.other
         p_pivot = est.p_world_foot[pivot]
         zeta = self._zeta(est.p_world_com, p_pivot[2])
-        remaining = max(self._landing_tick - k, 1)
+        remaining = max(self._landing_tick - k - self._lead_ticks, 1)
         ctx = StepContext(k, self.params.dt, zeta, est.p_world_com[:2], est.v_world_com[:2],
                           None if est.a_world_com is None else est.a_world_com[:2],
                           p_pivot[:2], self._cp_target(step, zeta), remaining)
@@ -294,11 +301,11 @@ class Walker:
             if not self._extension_failed_reported:
                 self.record_event(k, EventKind.EXTENSION_FAILED, outside=outside)
                 self._extension_failed_reported = True
-            if p.modify_landing and self.planner.extends:
+            if self.planner.extends and self._may_modify(ctx, outside):
                 return self._modify_landing(k, ctx, zmp, com_acc, region, outside)
             return zmp, com_acc, region, outside
         ticks = max(int(math.ceil(T_new / p.dt - 1e-9)), ctx.remaining_ticks)
-        self._landing_tick = k + ticks
+        self._landing_tick = k + ticks + self._lead_ticks
         ctx.remaining_ticks = ticks
         zmp, com_acc = self.planner.desired(ctx)
         self.extension_count += 1
@@ -307,17 +314,37 @@ class Walker:
         self._step_extension_ticks += ticks - int(round(T / p.dt))
         return zmp, com_acc, region, max(region.signed_distance(zmp), 0.0)
 
+    def _may_modify(self, ctx, outside: float) -> bool:
+        """Landing-point modification is on, the ZMP is out by more than the dead band, and time is left."""
+        p = self.params
+        return (p.modify_landing and outside > p.modify_landing_deadband
+                and ctx.remaining_ticks * p.dt >= p.modify_landing_min_time)
+
     def _modify_landing(self, k, ctx, zmp, com_acc, region, outside):
         """Move the landing point so that the law's ZMP becomes the support point nearest its demand."""
         p = self.params
         step = self.current_step
         edge = region.closest_point(zmp)
-        inward = ctx.p_pivot - edge
+        # Inward along the violated edge's normal only: a step toward the pivot point would also move the
+        # component that was inside, and the landing with it (by the law's sensitivity, ~e^(zeta T)/2).
+        inward = edge - zmp
         norm = float(np.linalg.norm(inward))
-        aim = edge + inward * min(MODIFIED_ZMP_MARGIN / norm, 1.0) if norm > 0.0 else edge
-        target = landing.landing_for_zmp(ctx.cp, ctx.zeta, ctx.remaining_ticks, p.dt, ctx.p_pivot, aim)
+        aim = edge + inward * (MODIFIED_ZMP_MARGIN / norm) if norm > 0.0 else edge
+        if not region.contains(aim):
+            aim = edge
+        cp_target = landing.landing_for_zmp(ctx.cp, ctx.zeta, ctx.remaining_ticks, p.dt, ctx.p_pivot, aim)
+        target = self._landing_for_cp_target(step, cp_target, ctx.zeta)
+        old = np.asarray(step.p_world, dtype=float)[:2]
+        if math.isfinite(p.modify_landing_rate):
+            move = target - old
+            limit, dist = p.modify_landing_rate * p.dt, float(np.linalg.norm(move))
+            if dist > limit:
+                target = old + move * (limit / dist)
         target = landing.reachable_landing(target, ctx.p_pivot, step.side, p.sole, p.max_step_length)
-        if float(np.linalg.norm(target - ctx.p_landing)) < 1e-4:
+        if self.ground is not None and hasattr(self.ground, "tread_bounds"):
+            target[0] = landing.on_tread(target[0], float(step.p_world[0]), self.ground, p.sole,
+                                         p.modify_landing_tread_margin)
+        if float(np.linalg.norm(target - old)) < 1e-4:
             return zmp, com_acc, region, outside
         z = float(self.ground.height_at(target[0])) if self.ground is not None else float(step.p_world[2])
         new = Footstep(step.side, np.array([target[0], target[1], z]), step.yaw)
@@ -325,11 +352,33 @@ class Walker:
         self.record_event(k, EventKind.LANDING_MODIFIED, foot=step.side.value, old=step.p_world.tolist(),
                           new=new.p_world.tolist())
         self._extension_failed_reported = False  # a later failure in this step is news again
-        if self.tractor is not None:  # re-aim the swing at the new landing point from where the foot is
+        if self.tractor is not None:  # re-aim the swing at the new landing point
             self._retarget_swing = True
-        ctx.p_landing = target
+        ctx.p_landing = self._cp_target(new, ctx.zeta)
         zmp, com_acc = self.planner.desired(ctx)
         return zmp, com_acc, region, max(region.signed_distance(zmp), 0.0)
+
+    def _landing_for_cp_target(self, step: Footstep, cp_target: np.ndarray, zeta: float) -> np.ndarray:
+        """The landing point [m] (x-y) whose `_cp_target` is cp_target: its inverse (identity without cp_offset).
+        With M = R diag(1 / (e^(zeta T) - 1), 1 / (e^(zeta T) + 1)) R^T (R: the walk's heading), cp = x + M (n - x),
+        n the next landing: x = (I - M)^-1 (cp - M n)."""
+        following = self.step_index + 1
+        if not self.params.cp_offset or following >= len(self.steps):
+            return np.asarray(cp_target, dtype=float).copy()
+        growth = math.exp(zeta * self.params.step_duration)
+        rot = rotation_2d(0.5 * (step.yaw + self.steps[following].yaw))
+        M = rot @ np.diag([1.0 / (growth - 1.0), 1.0 / (growth + 1.0)]) @ rot.T
+        x_next = np.asarray(self.steps[following].p_world, dtype=float)[:2]
+        return np.linalg.solve(np.eye(2) - M, np.asarray(cp_target, dtype=float) - M @ x_next)
+
+    def _reaim_tractor(self, k: int) -> None:
+        """Re-aim the swing at a moved landing point: a path from the takeoff point to the new landing, the
+        tractor keeping its progress along it (a new path from the foot in mid-air climbs to the clearance again
+        and restarts the tow: small modifications every tick then threw the foot off)."""
+        state = self.tractor.state
+        self._start_tractor(self._p_takeoff, k, self._yaw_takeoff)
+        self.tractor.state = state
+        self.tractor.position, self.tractor._tangent = self.tractor.path.evaluate(state.s)
 
     def _start_tractor(self, p_world_foot: np.ndarray, k: int, yaw_foot: float = 0.0):
         """A tractor on a new path from the foot's current point and heading yaw_foot [rad] to the current step's

@@ -40,5 +40,21 @@ def reachable_landing(p_landing, p_pivot, side: Side, sole: SoleShape, max_step_
     delta = p - pivot
     dist = float(np.linalg.norm(delta))
     if dist > max_step_length:
-        p = pivot + delta * (max_step_length / dist)
+        delta = delta * (max_step_length / dist)
+        if side.lateral_sign * delta[1] < min_offset:  # the disc clamp must not undo the lateral clearance
+            lateral = min(min_offset, max_step_length)
+            forward = math.copysign(math.sqrt(max_step_length ** 2 - lateral ** 2), delta[0])
+            delta = np.array([forward, side.lateral_sign * lateral])
+        p = pivot + delta
     return p
+
+
+def on_tread(x_landing: float, x_planned: float, ground, sole: SoleShape, margin: float) -> float:
+    """Keep a modified landing's x [m] on the tread of the planned landing x_planned [m]: its sole (heel and toe
+    extents) at least `margin` [m] inside that tread's edges (`ground.tread_bounds`)."""
+    lo, hi = ground.tread_bounds(x_planned)
+    lo += sole.heel_to_point + margin
+    hi -= sole.toe_from_point + margin
+    if lo > hi:
+        return x_planned
+    return min(max(x_landing, min(lo, x_planned)), max(hi, x_planned))

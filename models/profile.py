@@ -55,7 +55,12 @@ class GaitSettings:
     touchdown_depth: float = 0.0  # [m] the swing path ends this far below the landing point: touch down early
     min_swing_duration: float = 0.2  # [s] a lift-off later than T minus this delays the landing
     first_step_extra: float = 0.0  # [s] added to the first step's T (narrow soles: the CP reaches the pivot late)
+    touchdown_lead: float = 0.0  # [s] the law's horizon ends this long before the swing's T (early touchdown)
     modify_landing: bool = True  # move the landing point when no duration extension keeps the ZMP inside
+    modify_landing_deadband: float = 0.0  # [m] only when the desired ZMP is this far outside the support
+    modify_landing_min_time: float = 0.0  # [s] not with less time than this left
+    modify_landing_rate: float = math.inf  # [m/s] the most the landing point moves per second
+    modify_landing_tread_margin: float = 0.0  # [m] a modified sole stays this far inside its tread's edges
     cp_offset: bool = False  # aim the law at the periodic-gait capture point toward the next step
 
 

@@ -20,7 +20,9 @@ PROFILE = RobotProfile(
     steps=StepLimits(nominal_length=0.25, max_length=0.32, max_rise=0.16, edge_margin=0.02,
                      riser_margin=0.045, max_yaw=0.4, max_yaw_in_place=1.2),
     gait=GaitSettings(reach=0.45, swing_clearance=0.04, landing_by_contact=True, touchdown_depth=0.005,
-                      min_swing_duration=0.3, modify_landing=False, cp_offset=True),
+                      min_swing_duration=0.3, cp_offset=True, touchdown_lead=0.010, modify_landing=True,
+                      modify_landing_deadband=0.01, modify_landing_min_time=0.1, modify_landing_rate=5.0,
+                      modify_landing_tread_margin=0.02),
     urdf="talos_data/robots/talos_reduced_box.urdf",
     base_link="base_link",
     ankle_links=("leg_left_6_link", "leg_right_6_link"),
@@ -44,5 +46,5 @@ PROFILE = RobotProfile(
     wbc=WbcParams(fixed_joints=r"^(arm|gripper|head)_", ankle_joints=r"^leg_{side}_[56]_joint",
                   stance_ankle_gain=0.3, zmp_compensation_time=0.01, zmp_compensation_max=0.1,
                   zmp_compensation_hold=0.0, zmp_compensation_reset=False, com_height_lead_down=True,
-                  com_height_lead_up=1.0),
+                  com_height_lead_up=1.0, com_pull_position=5.0, com_pull_velocity=5.0),
 )

@@ -88,13 +88,9 @@ def test_a_demand_toward_the_pivots_line_is_moved_out_by_the_sole_width_and_gap(
     np.testing.assert_allclose(p, [0.45, -0.1185 + 0.06 + 0.02], atol=1e-15)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "reachable_landing clamps to the disc after the lateral limit, scaling the lateral offset down with the "
-    "step: G1 (sole width 0.06 m, gap 0.02 m, reach 0.35 m), right pivot at (0.3, -0.1185), left demand "
-    "(0.7, -0.1185): result (0.6432, -0.0499), lateral offset 0.0686 m < 0.08 m (sole gap 8.6 mm, not 20 mm), "
-    "although (0.3 + sqrt(0.35^2 - 0.08^2), -0.0385) satisfies both limits"))
 def test_the_lateral_clearance_survives_the_reach_limit():
     pivot = np.array([0.3, -0.1185])
     p = ld.reachable_landing(np.array([0.7, -0.1185]), pivot, Side.LEFT, G1_SOLE, G1_REACH)
     assert np.linalg.norm(p - pivot) <= G1_REACH * (1.0 + 1e-12)
     assert _lateral_offset(p, pivot, Side.LEFT) >= G1_SOLE.width + 0.02 - 1e-12
+    np.testing.assert_allclose(p, [0.3 + np.sqrt(0.35 ** 2 - 0.08 ** 2), -0.1185 + 0.08], atol=1e-15)

@@ -27,7 +27,7 @@ SMALL = """\
 seed = 3
 [[axes]]
 key = "disturbances.0.force.1"
-values = [-10.0, 10.0]
+values = [-10.0, 20.0]
 [[axes]]
 key = "disturbances.0.start"
 values = [0.5, 1.0]
@@ -174,7 +174,7 @@ def test_grid_expansion(tmp_path):
     sweep = load_sweep(write_sweep(tmp_path, SMALL))
     runs = expand(sweep)
     assert [r.id for r in runs] == ["r0000", "r0001", "r0002", "r0003"]
-    assert [r.values for r in runs] == [(-10.0, 0.5), (-10.0, 1.0), (10.0, 0.5), (10.0, 1.0)]  # last axis fastest
+    assert [r.values for r in runs] == [(-10.0, 0.5), (-10.0, 1.0), (20.0, 0.5), (20.0, 1.0)]  # last axis fastest
     for r in runs:
         push = r.data["disturbances"][0]
         assert push["force"] == [0.0, r.values[0], 0.0] and push["start"] == r.values[1]
@@ -210,7 +210,7 @@ def test_wilson_and_largest_survived(tmp_path):
     assert np.allclose(wilson(5, 10), (0.23659, 0.76341), atol=1e-5)
     assert np.allclose(wilson(10, 10), (0.72247, 1.0), atol=1e-5)
     assert all(wilson(k, n)[0] <= k / n <= wilson(k, n)[1] for n in range(1, 200) for k in range(n + 1))
-    axis = load_sweep(write_sweep(tmp_path, SMALL.replace("[-10.0, 10.0]", "[-20.0, -10.0, 10.0, 20.0, 30.0]"))).axes[0]
+    axis = load_sweep(write_sweep(tmp_path, SMALL.replace("[-10.0, 20.0]", "[-20.0, -10.0, 10.0, 20.0, 30.0]"))).axes[0]
     ok = {-20.0: [0], -10.0: [0, 0], 10.0: [0, 0], 20.0: [0, 1], 30.0: [0, 0]}  # 20 fails once, 30 never
     rows = [{"axes": [v], "row": {"exit": e}} for v, exits in ok.items() for e in exits]
     assert largest_survived(axis, 0, rows) == {
@@ -241,17 +241,17 @@ def test_outputs(reference):
     assert rows[3]["fall_reason"].startswith("COM") and rows[3]["steps_landed"] == "1"
     assert all(r["steps_planned"] == "4" and r["error"] == "" and r["ss_zmp_mean"] == "" for r in rows)
     rec = json.loads((out / "runs" / "r0003" / "run.json").read_text())
-    assert rec["axes"] == {"disturbances.0.force.1": 10.0, "disturbances.0.start": 1.0}
-    assert rec["scenario"]["disturbances"][0]["force"] == [0.0, 10.0, 0.0]
+    assert rec["axes"] == {"disturbances.0.force.1": 20.0, "disturbances.0.start": 1.0}
+    assert rec["scenario"]["disturbances"][0]["force"] == [0.0, 20.0, 0.0]
     summary = json.loads((out / "runs" / "r0003" / "summary.json").read_text())
     assert summary["fell"] and summary["seed"] == rec["seed"] == int(rows[3]["seed"])
     assert sorted(x.name for x in (out / "runs" / "r0000").iterdir()) == ["run.json", "summary.json"]
     report = (out / "report.md").read_text()
     assert f"Made by `footguided sweep {p} --out {out} --workers 1 --quiet`" in report
-    assert "| 10 | 2 | 1 | 0.50 | 0.09 - 0.91 | - | 0.0 |" in report
+    assert "| 20 | 2 | 1 | 0.50 | 0.09 - 0.91 | - | 0.0 |" in report
     assert "| 0.5 | 2 | 2 | 1.00 | 0.34 - 1.00 | - | 0.0 |" in report
     assert ("- positive values: largest |value| at which every run completed: none; smallest |value| with a "
-            "failure: 10") in report
+            "failure: 20") in report
     assert (out / "success_rate.png").stat().st_size > 1000 and (out / "survival_map.png").stat().st_size > 1000
 
 

@@ -99,7 +99,10 @@ def walk_params(sc: Scenario, profile: Profile, sole) -> WalkParams:
                       tractor_mass=sc.walk.tractor_mass, tractor_alpha=sc.walk.tractor_alpha, sole=sole,
                       landing_by_contact=g.landing_by_contact, min_swing_duration=g.min_swing_duration,
                       modify_landing=g.modify_landing, max_step_length=g.reach, touchdown_depth=g.touchdown_depth,
-                      first_step_extra=g.first_step_extra, cp_offset=g.cp_offset)
+                      first_step_extra=g.first_step_extra, cp_offset=g.cp_offset, touchdown_lead=g.touchdown_lead,
+                      modify_landing_deadband=g.modify_landing_deadband,
+                      modify_landing_min_time=g.modify_landing_min_time, modify_landing_rate=g.modify_landing_rate,
+                      modify_landing_tread_margin=g.modify_landing_tread_margin)
 
 
 def make_planner(name: str, sc: Scenario, params: WalkParams, zeta: float, start_feet: dict, horizon_ticks: int):
