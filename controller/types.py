@@ -200,10 +200,9 @@ class WbcParams:
     swing_orientation_weight: float = 1.0
     trunk_weight: float = 1.0
     posture_weight: float = 1e-3
-    feedforward: str = "inverse_dynamics"  # | "gravity"
-    zmp_compensation_time: float = 0.02  # [s] 0: no multibody ZMP compensation
+    zmp_compensation_time: float = 0.01  # [s] 0: no multibody ZMP compensation
     zmp_compensation_hold: float = 0.03  # [s] eps is reset and held at 0 this long after a touchdown or lift-off
-    zmp_compensation_max: float = 0.04  # [m] bound of each component of eps
+    zmp_compensation_max: float = 0.1  # [m] bound of each component of eps
     zmp_compensation_reset: bool = True  # eps restarts from 0 at a touchdown or lift-off
     acceleration_filter_time: float = 0.005  # [s] low-pass of the finite-difference ddq
     com_height_time: float = 0.2  # [s] time constant of the reference COM height following the support ground
@@ -215,15 +214,14 @@ class WbcParams:
     # fraction of the gap (0: off, the COM rises over the stance sole at lift-off; 1: it follows the swing
     # foot), so the trailing leg, still on the lower tread, is not stretched straight (singular IK).
     com_height_lead_up: float = 0.0
-    # A weak pull of the open-loop reference COM toward the measured one (0: off; the G1's profile uses it, so
-    # that its stance-ankle PD stops spending centre of pressure on the reference's drift):
-    com_pull_position: float = 0.0  # [1/s] rate at which the reference COM is pulled toward the measured one
-    com_pull_velocity: float = 0.0  # [1/s] same for its velocity
+    # A weak pull of the open-loop reference COM toward the measured one (0: off), so that the stance-ankle PD
+    # stops spending centre of pressure on the reference's drift:
+    com_pull_position: float = 5.0  # [1/s] rate at which the reference COM is pulled toward the measured one
+    com_pull_velocity: float = 5.0  # [1/s] same for its velocity
     fixed_joints: str = ""  # regex (re.search) of joints the IK leaves at the standing pose (arms, head)
     # Stance-ankle compliance: the PD gains of the ankles of the feet on the ground are scaled by this, so that
     # their torque, hence the centre of pressure under the sole, is mostly the feed-forward's (1: off).
-    stance_ankle_gain: float = 1.0
-    stance_ankle_damping: float = 1.0  # same for their kv
+    stance_ankle_gain: float = 0.3
     ankle_joints: str = ""  # regex with "{side}" (left / right) matching a foot's ankle joints
     # Measured-ZMP compensation, off at 0: eps low-passes (w * measured COP + (1 - w) * the reference's
     # inverse-dynamics COP) - the model's input, so the reference shifts until the MEASURED COP is on the desired.

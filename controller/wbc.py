@@ -134,8 +134,7 @@ class WholeBodyController:
         posture.set_joints(dict(zip(robot.joint_names, np.asarray(q0)[self.q_index])))
         posture.configure("posture", "soft", params.posture_weight)
 
-        self.feedforward = InverseDynamicsFeedForward(self.model, self.foot_frames, self.v_index, robot.armature,
-                                                      gravity_only=params.feedforward == "gravity")
+        self.feedforward = InverseDynamicsFeedForward(self.model, self.foot_frames, self.v_index, robot.armature)
         self.q = self.robot.state.q.copy()
         self.dq = np.zeros(self.model.nv)
         self.ddq = np.zeros(self.model.nv)
@@ -149,8 +148,7 @@ class WholeBodyController:
         self._zero_v = np.zeros(self.model.nv)
         tf, tc = params.acceleration_filter_time, params.zmp_compensation_time
         self._acc_alpha = dt / (tf + dt) if tf > 0 else 1.0
-        # static gravity feed-forward has no multibody ZMP to compensate with
-        self._eps_alpha = dt / (tc + dt) if tc > 0 and params.feedforward != "gravity" else 0.0
+        self._eps_alpha = dt / (tc + dt) if tc > 0 else 0.0
         self._height_alpha = dt / (params.com_height_time + dt)
 
     # ---- feet -----------------------------------------------------------------------------------------
@@ -257,13 +255,12 @@ class WholeBodyController:
         return yr + 0.5 * ((yl - yr + math.pi) % (2.0 * math.pi) - math.pi)
 
     def _set_gains(self) -> None:
-        """Scale the gains of the ankles of the feet on the ground (stance-ankle compliance)."""
-        kp_scale, kv_scale = np.ones(len(self.kp)), np.ones(len(self.kp))
+        """Scale the stiffness of the ankles of the feet on the ground (stance-ankle compliance; damping kept)."""
+        kp_scale = np.ones(len(self.kp))
         for s in Side:
             if s is not self.swing:
                 kp_scale[self.ankles[s]] = self.params.stance_ankle_gain
-                kv_scale[self.ankles[s]] = self.params.stance_ankle_damping
-        self.kp, self.kv = self.kp_nominal * kp_scale, self.kv_nominal * kv_scale
+        self.kp, self.kv = self.kp_nominal * kp_scale, self.kv_nominal
         self.kv_over_kp = self.kv / self.kp
         self.inv_kp = 1.0 / self.kp
 

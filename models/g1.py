@@ -48,7 +48,6 @@ PROFILE = RobotProfile(
         JointGroup(r"_wrist_", natural_frequency=(50 / 0.004) ** 0.5, damping_ratio=(50 / 0.004) ** 0.5 / 100, armature=0.004),
         JointGroup(r"_(shoulder|elbow)_", natural_frequency=(300 / 0.004) ** 0.5, damping_ratio=(300 / 0.004) ** 0.5 / 100, armature=0.004),
     ),
-    wbc=WbcParams(fixed_joints=r"_(shoulder|elbow|wrist)_", ankle_joints=r"^{side}_ankle_", stance_ankle_gain=0.3,
-                  zmp_compensation_time=0.01, zmp_compensation_max=0.1, zmp_compensation_measured=1.0,
-                  com_pull_position=5.0, com_pull_velocity=5.0),
+    wbc=WbcParams(fixed_joints=r"_(shoulder|elbow|wrist)_", ankle_joints=r"^{side}_ankle_",
+                  zmp_compensation_measured=1.0),
 )

@@ -44,7 +44,6 @@ PROFILE = RobotProfile(
         JointGroup(r"^gripper_", natural_frequency=44.72, damping_ratio=0.4472, armature=0.01),
     ),
     wbc=WbcParams(fixed_joints=r"^(arm|gripper|head)_", ankle_joints=r"^leg_{side}_[56]_joint",
-                  stance_ankle_gain=0.3, zmp_compensation_time=0.01, zmp_compensation_max=0.1,
                   zmp_compensation_hold=0.0, zmp_compensation_reset=False, com_height_lead_down=True,
-                  com_height_lead_up=1.0, com_pull_position=5.0, com_pull_velocity=5.0),
+                  com_height_lead_up=1.0),
 )
