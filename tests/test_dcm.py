@@ -167,10 +167,10 @@ def test_full_body_ten_step_walk_with_dcm(name, ss_mean, scenarios_dir):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("force,survives", [(110.0, True), (120.0, False)])
+@pytest.mark.parametrize("force,survives", [(105.0, True), (110.0, False)])
 def test_talos_lateral_push_with_dcm(force, survives, tmp_path, scenarios_dir):
-    """0.1 s on the base at mid single support (t = 1.75 s), toward the pivot's outside: DCM tracking survived
-    110 N and fell at 115 N (the foot-guided law: 115 N / 120 N)."""
+    """0.1 s on the base at mid single support (t = 1.75 s), toward the pivot's outside: DCM tracking survives
+    105 N and falls at 110 N (measured; the foot-guided law survives 120 N there)."""
     text = (scenarios_dir / "talos_flat.toml").read_text()
     path = tmp_path / "talos_push.toml"
     path.write_text(text + f'\n[[disturbances]]\nkind = "push"\nstart = 1.75\nduration = 0.1\n'

@@ -177,10 +177,6 @@ def test_g1_climbs_five_stairs(scenarios_dir, tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "the G1 falls on its last step down: 12 of 13 steps landed, capture-point error 30.5 mm "
-    "at the 12th landing (12.974 s), no extension keeps the ZMP inside (1.3 mm out, 13.633 s), right_foot_box "
-    "edge contact at 13.638 s, 'controller stopped: the COM is -0.013 m over the support sole' at 13.734 s"))
 def test_g1_walks_down_five_stairs(scenarios_dir, tmp_path):
     from conftest import walk_terrain
 
