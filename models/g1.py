@@ -20,7 +20,7 @@ PROFILE = RobotProfile(
     # From standing the desired ZMP enters the 6 cm wide pivot sole only ~0.52 s into the first step whatever T
     # is, so the first step gets 0.5 s more for a usable swing.
     gait=GaitSettings(reach=0.35, swing_clearance=0.04, landing_by_contact=True, touchdown_depth=0.005,
-                      min_swing_duration=0.3, first_step_extra=0.5, cp_offset=True,
+                      min_swing_duration=0.3, com_filter_rate=50.0, first_step_extra=0.5, cp_offset=True,
                       modify_landing=True, modify_landing_deadband=0.01, modify_landing_min_time=0.2,
                       modify_landing_rate=2.0, modify_landing_tread_margin=0.03),
     urdf="g1_description/urdf/g1_29dof_rev_1_0.urdf",

@@ -62,6 +62,7 @@ class GaitSettings:
     modify_landing_rate: float = math.inf  # [m/s] the most the landing point moves per second
     modify_landing_tread_margin: float = 0.0  # [m] a modified sole stays this far inside its tread's edges
     cp_offset: bool = False  # aim the law at the periodic-gait capture point toward the next step
+    com_filter_rate: float = 0.0  # [1/s] complementary filter of the measured COM (controller.estimator); 0: off
 
 
 @dataclass(frozen=True)

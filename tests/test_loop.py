@@ -218,3 +218,28 @@ def test_a_stance_the_robot_cannot_stand_in_is_bad_input(tmp_path, capsys):
     assert len(err.strip().splitlines()) == 1 and err.startswith(
         f"footguided: error: {path}: initial: talos cannot stand with its soles there (standing IK: ")
     assert err.strip().endswith("(got left_foot [0.0, 0.6, 0.0], right_foot [0.0, -0.6, 0.0])")
+
+
+def test_the_com_filter_follows_a_noise_free_motion_and_attenuates_position_noise():
+    """p_hat' = v + rate (p - p_hat): on an exact motion (v the derivative of p) it stays within a (dt / rate)
+    of it; on white position noise its deviation is ~sqrt(rate dt / 2) of the noise (rate 50 /s: 0.16)."""
+    from controller.estimator import ComFilter
+
+    dt, rate = 0.001, 50.0
+    t = np.arange(3000) * dt
+    p = np.column_stack([0.3 * t + 0.05 * np.sin(3.0 * t), 0.04 * np.sin(2.0 * t), np.full_like(t, 0.8)])
+    v = np.column_stack([0.3 + 0.15 * np.cos(3.0 * t), 0.08 * np.cos(2.0 * t), np.zeros_like(t)])
+    f = ComFilter(rate, dt)
+    err = [np.abs(f(_est(p[k], v[k])).p_world_com - p[k]).max() for k in range(len(t))]
+    assert max(err) < 1e-5  # measured 4.3e-6 m: the Euler step of v, corrected at rate
+    rng = np.random.default_rng(0)
+    noise = rng.uniform(-0.002, 0.002, (len(t), 3))
+    f = ComFilter(rate, dt)
+    seen = np.array([f(_est(p[k] + noise[k], v[k])).p_world_com - p[k] for k in range(len(t))])[500:]
+    assert np.std(seen[:, 0]) < 0.25 * np.std(noise[:, 0])  # measured 0.16
+
+
+def _est(p, v) -> Estimate:
+    est = _estimate(0.0)
+    return Estimate(np.array(p, dtype=float), np.array(v, dtype=float), est.p_world_foot, est.v_world_foot,
+                    est.foot_contact, p_world_cop=est.p_world_cop)

@@ -3,7 +3,8 @@
 The tick k (t = k dt from the plan start), in this order, each stage timed into `RunResult.stage_ns`:
 
     estimate   est = plant.read()              the measured state (COM, velocities, feet, contacts, COP), as
-                                               the controller sees it (sensor noise, latency: Sensors)
+                                               the controller sees it (sensor noise, latency: Sensors), its
+                                               COM through the profile's complementary filter (ComFilter)
     law        cmd = walker.tick(k, est)       step phase, desired ZMP and COM acceleration (eq. 9 and the
     swing                                      extension), swing target from the virtual tractor (eqs. 29-32)
     wbc        plant.write(k, cmd, est)        the plant's whole-body controller (full body: one placo IK
@@ -27,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from controller.estimator import ComFilter
 from controller.gait import Walker
 from controller.planners import DcmPlanner, FootGuidedPlanner, PreviewPlanner, zmp_reference
 from controller.support import Side
@@ -232,6 +234,8 @@ def run(setup: Setup, progress=None, observer=None, stop: StopRequest | None = N
     observer(trace, walker) every CHUNK ticks and once at the end (live recording)."""
     sc, plant, walker, capacity = setup.scenario, setup.plant, setup.walker, setup.capacity
     measure = setup.sensors.measure if setup.sensors.active else None
+    rate = setup.profile.gait.com_filter_rate
+    com_filter = ComFilter(rate, sc.dt) if rate > 0 else None
     trace = Trace(capacity, sc.dt, plant.trace_signals)
     plant_stages = tuple(plant.stage_ns)
     ticks_ns = array.array("q")  # a row a tick, flat: STAGES then the plant's stages [ns] (8 bytes a value)
@@ -250,6 +254,8 @@ def run(setup: Setup, progress=None, observer=None, stop: StopRequest | None = N
         est = true = plant.read()
         if measure is not None:
             est = measure(k, true)
+        if com_filter is not None:
+            est = com_filter(est)
         t1 = clock()
         try:
             cmd = walker.tick(k, est)
