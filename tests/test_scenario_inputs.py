@@ -473,14 +473,6 @@ def test_tick_window(start, duration, dt, window):
     assert isinstance(k0, int) and isinstance(k1, int)
 
 
-def test_float_window_would_last_a_tick_longer():
-    """Why ticks(): counting ticks k with start <= k dt < start + duration gives 101 for this push."""
-    d = Disturbance("push", 1.1, 0.1, force=(1.0, 0.0, 0.0))
-    by_time = sum(d.active(k * 0.001) for k in range(3000))
-    k0, k1 = d.ticks(0.001)
-    assert by_time == 101 and k1 - k0 == 100
-
-
 def test_check_run_length_for_an_allocated_plan(tmp_path):
     sc = load(_write(tmp_path / "goal.toml", GOAL))
     check_run_length(sc, 1000)  # 1000 * 2.8 + 3 s

@@ -120,9 +120,6 @@ class Disturbance:
     cop: float = 0.0  # [m] sensor_noise: on the measured centre of pressure
     latency_ticks: int = 0  # latency: the controller sees the plant's state this many ticks late
 
-    def active(self, t: float) -> bool:
-        return self.start <= t < self.start + self.duration
-
     def ticks(self, dt: float) -> tuple[int, int]:
         """The tick window [k0, k1) at tick length dt [s]: k0 = round(start / dt), at least one tick long;
         k1 is NO_END when the disturbance never ends. Integer ticks: a 0.1 s push at 1 ms lasts 100 ticks."""
