@@ -151,7 +151,7 @@ def max_ticks(sc: Scenario, params: WalkParams, duration: float | None, n_steps:
 
 
 def _plant(sc: Scenario, seed: int, viewer: bool):
-    """(plant, sole, start feet {Side: (3,)}) of the scenario's robot, started (settled) and read once."""
+    """(plant, sole) of the scenario's robot, the plant started (a full-body robot settled on its pose)."""
     if sc.is_point_mass:
         from tools.plants.point_mass import PointMassPlant
 

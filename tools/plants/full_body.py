@@ -63,8 +63,6 @@ class FullBodyPlant:
         self._targets = None
         self._gains = None
         self._edge_episodes = 0
-        self._sensed = False
-        self._k = 0
 
     @property
     def model(self):
@@ -107,7 +105,6 @@ class FullBodyPlant:
             self.mj.set_gains(targets.kp, targets.kv)
         self.mj.actuate(k, targets.ctrl)
         self._targets = targets
-        self._k = k
 
     def step(self, k: int) -> None:
         self.mj.step()
