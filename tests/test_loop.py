@@ -243,3 +243,22 @@ def _est(p, v) -> Estimate:
     est = _estimate(0.0)
     return Estimate(np.array(p, dtype=float), np.array(v, dtype=float), est.p_world_foot, est.v_world_foot,
                     est.foot_contact, p_world_cop=est.p_world_cop)
+
+
+def test_pushes_on_the_same_body_by_two_names_add_up(tmp_path):
+    path = _talos(tmp_path, """
+        [[disturbances]]
+        kind = "push"
+        start = 1.5
+        duration = 0.1
+        force = [0.0, 20.0, 0.0]
+        [[disturbances]]
+        kind = "push"
+        start = 1.5
+        duration = 0.1
+        force = [0.0, 10.0, 0.0]
+        body = "base_link"
+        """)
+    result = run(build(load(path), duration=1.7))
+    assert result.trace["push"][1550, 1] == pytest.approx(30.0)
+    assert result.trace["push"][1499, 1] == 0.0 and result.trace["push"][1600, 1] == 0.0

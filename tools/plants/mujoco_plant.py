@@ -63,6 +63,7 @@ class MujocoPlant:
             if name is not None and name not in names.values():
                 raise KeyError(name)
             self.push_body_id[name] = self.base_id if name is None else m.body(name).id
+        self._pushed_ids = sorted(set(self.push_body_id.values()))  # a body may be named twice (None, its name)
         self.site_id = {s: m.site(FOOT_FRAMES[s]).id for s in Side}
         self.ankle_id = {s: m.body(link).id for s, link in zip(Side, robot.profile.ankle_links)}
         self.sole_geom = {s: m.geom(SOLE_GEOMS[s]).id for s in Side}
@@ -149,15 +150,16 @@ class MujocoPlant:
         """Actuator targets [rad] (actuator order) and the pushes active during tick k (scenario time)."""
         d = self.data
         d.ctrl[:] = ctrl
-        if self.push_body_id:
-            active = self.pushes.at(k)
-            for name, body in self.push_body_id.items():
-                d.xfrc_applied[body, :3] = active.get(name, 0.0)
+        if self._pushed_ids:
+            d.xfrc_applied[self._pushed_ids, :3] = 0.0
+            for name, force in self.pushes.at(k).items():  # forces on the same body add up
+                d.xfrc_applied[self.push_body_id[name], :3] += force
 
     def push_force(self) -> np.ndarray:
         """(3,) [N] the sum of the pushes acting now."""
-        ids = list(set(self.push_body_id.values()))
-        return self.data.xfrc_applied[ids, :3].sum(axis=0) if ids else np.zeros(3)
+        if not self._pushed_ids:
+            return np.zeros(3)
+        return self.data.xfrc_applied[self._pushed_ids, :3].sum(axis=0)
 
     def set_gains(self, kp: np.ndarray, kv: np.ndarray) -> None:
         """Position-actuator gains [N m/rad], [N m s/rad] (actuator order): force = kp (ctrl - q) - kv qdot."""
