@@ -206,6 +206,7 @@ class WbcParams:
     zmp_compensation_reset: bool = True  # eps restarts from 0 at a touchdown or lift-off
     acceleration_filter_time: float = 0.005  # [s] low-pass of the finite-difference ddq
     com_height_time: float = 0.2  # [s] time constant of the reference COM height following the support ground
+    com_height_max_acceleration: float = math.inf  # [m/s^2] bound of the reference COM's vertical acceleration
     # Step down: while the current step lands below the support ground, the COM height follows the landing's
     # ground instead, so the robot lowers itself on the stance leg during the swing and the landing leg does
     # not arrive stretched (off: the COM stays up to the touchdown and the lower leg must reach down).

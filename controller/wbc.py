@@ -8,7 +8,8 @@ Per 1 ms tick (`WholeBodyController.update`):
    `zmp_compensation_measured` the measured COP takes the reference's COP's place: the robot's own). The law itself
    runs on the MEASURED COM relative to the measured support foot (controller.gait): the closed loop is
    measured state -> law -> reference -> robot. Height: `com_height` over the support ground (the pivot
-   sole, or the mean of both in double support), reached with a first-order lag `com_height_time`.
+   sole, or the mean of both in double support), reached with a first-order lag `com_height_time` whose
+   vertical acceleration is bounded (`com_height_max_acceleration`, `com_height_step`).
 2. Feet. A foot on the ground is held where it touched down (its measured pose, levelled). The swing foot
    follows a reference state integrated from the tractor's traction f_VT (eq. 32: the foot acceleration,
    computed by the tractor on the measured foot), so the reference leads the measurement as position
@@ -64,6 +65,23 @@ def _level(T_world_foot: np.ndarray, ground_z: float | None = None) -> np.ndarra
 def _yaw_matrix(yaw: float) -> np.ndarray:
     c, s = math.cos(yaw), math.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def com_height_step(z: float, vz: float, z_target: float, alpha: float, a_max: float, dt: float
+                    ) -> tuple[float, float]:
+    """The reference COM height z [m] and its rate vz [m/s] one tick dt [s] toward z_target [m]: the first-order
+    lag z += alpha (z_target - z), its vertical acceleration bounded by a_max [m/s^2] (inf: the plain lag), and
+    braking in time to stop at the target. Unbounded, a new support height (a step down, a lift-off on stairs)
+    jumps the reference's vertical velocity: the stance legs retract faster than gravity pulls and the feet unload."""
+    error = z_target - z
+    if a_max == math.inf:
+        return z + alpha * error, vz
+    v_goal = alpha / dt * error
+    brake = math.sqrt(2.0 * a_max * abs(error))  # the speed from which a_max still stops at the target
+    v_goal = min(max(v_goal, -brake), brake)
+    dv = a_max * dt
+    vz += min(max(v_goal - vz, -dv), dv)
+    return z + vz * dt, vz
 
 
 class ComReference:
@@ -214,7 +232,9 @@ class WholeBodyController:
                 ground = min(ground, float(cmd.landing_target[2]))
             if p.com_height_lead_up > 0.0 and swing is not None:
                 ground -= p.com_height_lead_up * max(0.0, ground - float(self._p_swing[2]))
-            self.com.p[2] += self._height_alpha * (ground + self.com_height - self.com.p[2])
+            z, vz = com_height_step(float(self.com.p[2]), float(self.com.v[2]), ground + self.com_height,
+                                    self._height_alpha, p.com_height_max_acceleration, dt)
+            self.com.p[2], self.com.v[2] = z, vz
             if swing is not None:
                 self._swing_step(cmd.swing_a_ref, cmd.swing_yaw_ref)
             self.trunk_task.R_world_frame = _yaw_matrix(self._trunk_yaw())

@@ -20,6 +20,21 @@ def _stats_us(ns: np.ndarray) -> dict:
     return {"median": round(float(np.median(us)), 2), "p99": round(float(np.percentile(us, 99)), 2)}
 
 
+def _percentiles(values) -> dict:
+    """p95 and max of a list of non-negative figures (None for an empty list)."""
+    if not values:
+        return {"p95": None, "max": None}
+    return {"p95": float(f"{np.percentile(values, 95):.3e}"), "max": float(f"{max(values):.3e}")}
+
+
+def _touchdown_speed(tr, foot, tick: int, window: int = 5) -> float:
+    """[m/s] the landing foot's speed over the `window` ticks before its touchdown tick (traced foot points)."""
+    if tick < window or tick >= tr.n:
+        return 0.0
+    p = tr.foot(foot)
+    return float(np.linalg.norm(p[tick] - p[tick - window]) / (window * tr.dt))
+
+
 def _vec(v) -> list[float]:
     return [round(float(x), 6) for x in v]
 
@@ -32,6 +47,11 @@ def summarise(r: RunResult) -> dict:
         "planned": _vec(l.planned), "actual": _vec(l.actual),
         "error": float(f"{l.error:.3e}"), "cp_error": float(f"{l.cp_error:.3e}"),
     } for l in w.landings]
+    # the law's own target (the landing point, or the periodic-gait capture point) vs the capture point at touchdown
+    cp_target = [e.data["cp_target_error"] for e in w.events if e.kind is EventKind.LANDING]
+    for landing, err in zip(landings, cp_target):
+        landing["cp_target_error"] = float(f"{err:.3e}")
+    speeds = [_touchdown_speed(tr, l.foot, l.tick) for l in w.landings]
     events = [{"time": round(e.tick * sc.dt, 6), "kind": e.kind.value, "text": e.text} for e in w.events]
     final_com = tr["com"][-1] if tr.n else np.full(3, np.nan)
     zmp_err = np.linalg.norm(tr["zmp_desired"][:, :2] - tr["zmp_actual"][:, :2], axis=1) if tr.n else np.zeros(0)
@@ -45,6 +65,8 @@ def summarise(r: RunResult) -> dict:
         "landings": landings,
         "max_zmp_outside_support": float(f"{w.max_zmp_outside_support:.3e}"),
         "max_cp_error": max((l["cp_error"] for l in landings), default=None),
+        "cp_target_error": _percentiles(cp_target),
+        "touchdown_speed": _percentiles(speeds),
         "final_com": _vec(final_com),
         "at_rest": r.at_rest, "final_cp_inside_support": r.final_cp_inside,
         "extensions": w.extension_count,
