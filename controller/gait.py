@@ -23,11 +23,11 @@ import numpy as np
 from controller import foot_guided, landing
 from controller.planners import FootGuidedPlanner, StepContext
 from controller.support import Side, SupportRegion, rotation_2d, sole_x_envelope
-from controller.tractor import VirtualTractor, swing_path
+from controller.tractor import VirtualTractor, clear_swing_path, swing_path
 from controller.types import (Command, ControllerError, Estimate, Event, EventKind, Footstep, Landing, Phase,
                               WalkParams, wrap_angle)
 
-TOUCHDOWN_MIN_PROGRESS = 0.5  # tractor path fraction before which a swing-foot contact is not a touchdown
+TOUCHDOWN_MIN_PROGRESS = 0.5  # share of the swing path's length before which a swing-foot contact is not a touchdown
 TOUCHDOWN_GRACE = 0.2  # [s] a swing foot still in the air this long after T is put down where it is
 MODIFIED_ZMP_MARGIN = 0.003  # [m] a modified landing aims the ZMP this far inside the support edge
 
@@ -63,6 +63,7 @@ class Walker:
         self.tick_ns = {"law": 0, "swing": 0}  # wall time of the last tick's law and swing stages [ns]
         self._lead_ticks = self._ticks(params.touchdown_lead)  # the law's horizon ends this early
         self._p_takeoff: np.ndarray | None = None  # [m] where the swing foot lifted off
+        self._swing_extra = 0.0  # [m] added to the swing clearance at lift-off for the towed foot to clear edges
         self._enter = {Phase.DOUBLE_SUPPORT: self._enter_double_support,
                        Phase.SINGLE_SUPPORT: self._enter_single_support, Phase.SETTLE: self._enter_settle}
         self._run = {Phase.DOUBLE_SUPPORT: self._run_double_support,
@@ -183,7 +184,8 @@ class Walker:
             swing = self.current_step.side
             lifted_for = k - self._lift_tick
             # A contact early in the swing (a toe scraping the tread it leaves) is not a touchdown.
-            late_in_swing = self.tractor is not None and self.tractor.state.s >= TOUCHDOWN_MIN_PROGRESS
+            late_in_swing = (self.tractor is not None and
+                             self.tractor.path.arc_fraction(self.tractor.state.s) >= TOUCHDOWN_MIN_PROGRESS)
             touched = (est.foot_contact[swing] and late_in_swing
                        and lifted_for >= self._ticks(0.5 * self.params.min_swing_duration))
             return touched or k >= self._landing_tick + self._ticks(TOUCHDOWN_GRACE)
@@ -376,19 +378,27 @@ class Walker:
         tractor keeping its progress along it (a new path from the foot in mid-air climbs to the clearance again
         and restarts the tow: small modifications every tick then threw the foot off)."""
         state = self.tractor.state
-        self._start_tractor(self._p_takeoff, k, self._yaw_takeoff)
-        self.tractor.state = state
-        self.tractor.position, self.tractor._tangent = self.tractor.path.evaluate(state.s)
+        self._start_tractor(self._p_takeoff, k, self._yaw_takeoff, reaim=True)
+        self.tractor.resume(state)
 
-    def _start_tractor(self, p_world_foot: np.ndarray, k: int, yaw_foot: float = 0.0):
+    def _start_tractor(self, p_world_foot: np.ndarray, k: int, yaw_foot: float = 0.0, reaim: bool = False):
         """A tractor on a new path from the foot's current point and heading yaw_foot [rad] to the current step's
         landing point and heading (tick k). The ground under the sole is taken over the sole's world-x extent
-        at every heading it passes through."""
+        at every heading it passes through. Over terrain edges the path's top is raised until the predicted
+        towed foot clears them (`clear_swing_path`); a re-aimed swing (reaim) keeps the height found at lift-off."""
         p = self.params
         yaw_end = yaw_foot + wrap_angle(self.current_step.yaw - yaw_foot)  # the short way round
         heel, toe = sole_x_envelope(p.sole, yaw_foot, yaw_end)
         p_end = np.asarray(self.current_step.p_world, dtype=float) - np.array([0.0, 0.0, p.touchdown_depth])
-        path = swing_path(p_world_foot, p_end, self.ground, p.swing_clearance, heel=heel, toe=toe)
+        approach = {"approach_height": p.swing_approach_height, "approach_factor": p.swing_approach_factor}
+        if reaim or self.ground is None or not p.swing_tow_clearance:
+            path = swing_path(p_world_foot, p_end, self.ground, p.swing_clearance + self._swing_extra,
+                              heel=heel, toe=toe, **approach)
+        else:
+            duration = max((self._landing_tick - k) * p.dt, p.dt)
+            path, self._swing_extra = clear_swing_path(p_world_foot, p_end, self.ground, p.swing_clearance,
+                                                       duration, heel, toe, p.tractor_mass, p.tractor_alpha,
+                                                       **approach)
         self.tractor = VirtualTractor(path, p.tractor_mass, p.tractor_alpha, yaw_takeoff=float(yaw_foot),
                                       yaw_landing=float(yaw_end))
         self.tractor.start()

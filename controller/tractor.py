@@ -123,39 +123,72 @@ def _basis_matrix(knots: np.ndarray, degree: int, s: np.ndarray, n_points: int) 
 
 
 class ArcLengthPath:
-    """A curve re-parameterised by arc-length fraction s in [0, 1], tabulated on `samples` points."""
+    """A curve re-parameterised by arc-length fraction s in [0, 1], tabulated on `samples` points.
 
-    def __init__(self, curve: NurbsCurve, samples: int = 600):
+    approach_height [m], approach_factor: the final approach (the samples after the path's top that lie within
+    approach_height of the end point's height) counts approach_factor times its length in s, so that a tractor
+    whose s law ends at rest crosses it approach_factor times slower and the towed foot touches down gently
+    (1: plain arc length)."""
+
+    def __init__(self, curve: NurbsCurve, samples: int = 600, approach_height: float = 0.0,
+                 approach_factor: float = 1.0):
         self.curve = curve
         self.points = curve.sample(samples)
         seg = np.linalg.norm(np.diff(self.points, axis=0), axis=1)
-        self.cumulative = np.concatenate([[0.0], np.cumsum(seg)])
-        self.length = float(self.cumulative[-1])
+        arc = np.concatenate([[0.0], np.cumsum(seg)])
+        self.length = float(arc[-1])  # [m] geometric length
+        weight = np.ones(len(seg))
+        if approach_factor != 1.0 and approach_height > 0.0:
+            top = int(np.argmax(self.points[:, 2]))
+            above_end = np.maximum(self.points[:-1, 2], self.points[1:, 2]) - self.points[-1, 2]
+            weight[(np.arange(len(seg)) >= top) & (above_end < approach_height)] = approach_factor
+        self._weighted = bool((weight != 1.0).any())
+        self.cumulative = np.concatenate([[0.0], np.cumsum(weight * seg)]) if self._weighted else arc
+        s_length = float(self.cumulative[-1])  # [m] the weighted length s is the fraction of
         chords = np.diff(self.points, axis=0)
         norms = np.where(seg > 1e-12, seg, 1.0)[:, None]
         self._tangents = np.where(seg[:, None] > 1e-12, chords / norms, 0.0)
+        self._speeds = (s_length / weight).tolist()  # |dp_r/ds| [m] on each segment
         self._cumulative_list = self.cumulative.tolist()
+        self._arc_list = arc.tolist()
         self._point_list = self.points.tolist()
 
-    def evaluate(self, s: float) -> tuple[np.ndarray, np.ndarray]:
-        """(p_r(s) [m], unit tangent) at arc-length fraction s (clipped to [0, 1])."""
-        if self.length <= 1e-12:
-            return self.points[0].copy(), np.zeros(3)
-        d = min(max(s, 0.0), 1.0) * self.length
+    def _locate(self, s: float) -> tuple[int, float]:
+        """(segment index, fraction along it) of s (clipped to [0, 1])."""
         cumulative = self._cumulative_list  # bisect on a list: np.searchsorted costs ~1 us a call
-        i = min(bisect.bisect_right(cumulative, d) - 1, len(self._tangents) - 1)
-        i = max(i, 0)
+        d = min(max(s, 0.0), 1.0) * cumulative[-1]
+        i = max(min(bisect.bisect_right(cumulative, d) - 1, len(self._tangents) - 1), 0)
         seg = cumulative[i + 1] - cumulative[i]
-        w = (d - cumulative[i]) / seg if seg > 1e-12 else 0.0
+        return i, ((d - cumulative[i]) / seg if seg > 1e-12 else 0.0)
+
+    def evaluate(self, s: float) -> tuple[np.ndarray, np.ndarray]:
+        """(p_r(s) [m], unit tangent) at s (clipped to [0, 1])."""
+        point, tangent, _ = self.evaluate_with_speed(s)
+        return point, tangent
+
+    def evaluate_with_speed(self, s: float) -> tuple[np.ndarray, np.ndarray, float]:
+        """(p_r(s) [m], unit tangent, |dp_r/ds| [m]) at s (clipped to [0, 1])."""
+        if self.length <= 1e-12:
+            return self.points[0].copy(), np.zeros(3), 0.0
+        i, w = self._locate(s)
         (ax, ay, az), (bx, by, bz) = self._point_list[i], self._point_list[i + 1]
-        return np.array([ax + w * (bx - ax), ay + w * (by - ay), az + w * (bz - az)]), self._tangents[i]
+        return (np.array([ax + w * (bx - ax), ay + w * (by - ay), az + w * (bz - az)]), self._tangents[i],
+                self._speeds[i])
+
+    def arc_fraction(self, s: float) -> float:
+        """The share [0, 1] of the path's length travelled at s (s itself unless the approach is weighted)."""
+        if not self._weighted or self.length <= 1e-12:
+            return s
+        i, w = self._locate(s)
+        return (self._arc_list[i] + w * (self._arc_list[i + 1] - self._arc_list[i])) / self.length
 
     def sample(self, count: int) -> np.ndarray:
         return np.array([self.evaluate(s)[0] for s in np.linspace(0.0, 1.0, count)])
 
 
 def swing_path(p_takeoff: np.ndarray, p_landing: np.ndarray, ground, clearance: float,
-               heel: float = 0.0, toe: float = 0.0) -> "ArcLengthPath":
+               heel: float = 0.0, toe: float = 0.0, approach_height: float = 0.0,
+               approach_factor: float = 1.0) -> "ArcLengthPath":
     """The tractor's path (eq. 28, Fig. 2): 7 control points in the vertical plane through takeoff and landing.
 
     p_takeoff, p_landing: foot points [m] (world); ground: an object with `height_at(x)` and
@@ -189,7 +222,8 @@ def swing_path(p_takeoff: np.ndarray, p_landing: np.ndarray, ground, clearance: 
     for _ in range(4):  # where the curve starts its descent over the plateau's far edge, lift the top a little
         control = np.array([p0, at(0.0, z_top), at(0.5 * u_h, z_top), at(u_h, z_top), at(u4, z_top),
                             at(length, z_top), p6])
-        path = ArcLengthPath(NurbsCurve(control, weights))
+        path = ArcLengthPath(NurbsCurve(control, weights), approach_height=approach_height,
+                             approach_factor=approach_factor)
         if ground is None:
             return path
         deficit = _plateau_clearance_deficit(path.points, ground, z_h, clearance, float(ground.height_at(p0[0])),
@@ -275,7 +309,7 @@ class VirtualTractor:
         self.foot_mass = foot_mass
         self.min_time = min_time
         self.state = TractorState()
-        self.position, self._tangent = path.evaluate(0.0)
+        self.position, self._tangent, self._speed = path.evaluate_with_speed(0.0)
         self.yaw_takeoff = yaw_takeoff  # [rad] the foot's heading is interpolated by s between these
         self.yaw_landing = yaw_landing
 
@@ -283,6 +317,11 @@ class VirtualTractor:
     def yaw(self) -> float:
         """[rad] the swing foot's heading reference: linear in the path parameter s (takeoff at 0, landing at 1)."""
         return self.yaw_takeoff + self.state.s * (self.yaw_landing - self.yaw_takeoff)
+
+    def resume(self, state: TractorState) -> None:
+        """Continue from another tractor's state (its progress s along a path like this one)."""
+        self.state = state
+        self.position, self._tangent, self._speed = self.path.evaluate_with_speed(state.s)
 
     def start(self) -> None:
         """Activate the driving input and the traction (time t + T_L, eqs. 31-32)."""
@@ -310,7 +349,7 @@ class VirtualTractor:
         u_a = 6.0 / T * ((1.0 - st.s) / T - 2.0 * st.s_rate / 3.0)  # eq. 31
         reaction = 0.0
         if self.path.length > 1e-9:
-            reaction = self.foot_mass / self.mass * float(f_vt @ self._tangent) / self.path.length
+            reaction = self.foot_mass / self.mass * float(f_vt @ self._tangent) / self._speed
         s_acc = u_a - reaction  # eq. 29
         st.s += st.s_rate * dt + 0.5 * s_acc * dt * dt
         st.s_rate += s_acc * dt
@@ -318,7 +357,7 @@ class VirtualTractor:
             st.s, st.s_rate = 1.0, min(st.s_rate, 0.0)
         elif st.s < 0.0:
             st.s, st.s_rate = 0.0, max(st.s_rate, 0.0)
-        self.position, self._tangent = self.path.evaluate(st.s)  # eq. 28
+        self.position, self._tangent, self._speed = self.path.evaluate_with_speed(st.s)  # eq. 28
         fx, fy, fz = f_vt.tolist()
         p_ref = np.array([px + vx * dt + 0.5 * fx * dt * dt, py + vy * dt + 0.5 * fy * dt * dt,
                           pz + vz * dt + 0.5 * fz * dt * dt])
@@ -379,15 +418,17 @@ def edge_clearance(points: np.ndarray, ground, heel: float, toe: float) -> float
 
 def clear_swing_path(p_takeoff, p_landing, ground, clearance: float, duration: float, heel: float = 0.0,
                      toe: float = 0.0, mass: float = 1.0, alpha: float = 2.0 / 3.0, iterations: int = 4,
-                     tolerance: float = 1e-3) -> tuple[ArcLengthPath, float]:
+                     tolerance: float = 1e-3, approach_height: float = 0.0,
+                     approach_factor: float = 1.0) -> tuple[ArcLengthPath, float]:
     """`swing_path` with its top raised until the predicted towed foot (`predict_tow` over `duration`)
     clears every edge by `clearance` (within `tolerance` [m]). Returns (path, the height added [m])."""
     extra = 0.0
-    path = swing_path(p_takeoff, p_landing, ground, clearance, heel, toe)
+    path = swing_path(p_takeoff, p_landing, ground, clearance, heel, toe, approach_height, approach_factor)
     for _ in range(iterations):
         gap = edge_clearance(predict_tow(path, duration, mass, alpha), ground, heel, toe)
         if gap >= clearance - tolerance:
             break
         extra += clearance - gap
-        path = swing_path(p_takeoff, p_landing, ground, clearance + extra, heel, toe)
+        path = swing_path(p_takeoff, p_landing, ground, clearance + extra, heel, toe, approach_height,
+                          approach_factor)
     return path, extra

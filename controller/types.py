@@ -184,6 +184,11 @@ class WalkParams:
     modify_landing_rate: float = math.inf  # [m/s] the most the landing point moves per second
     modify_landing_tread_margin: float = 0.0  # [m] a modified sole stays this far inside its tread's edges
     touchdown_depth: float = 0.0  # [m] the swing path ends this far below the landing point: touch down early
+    # The swing's final approach, within this height [m] of the landing, counts this many times its length in the
+    # tractor's s: crossed that many times slower, for a gentle touchdown (controller.tractor.ArcLengthPath)
+    swing_approach_height: float = 0.0
+    swing_approach_factor: float = 1.0
+    swing_tow_clearance: bool = False  # raise the swing path until the predicted towed foot clears terrain edges
     # [s] the law's horizon ends this long before the swing's T: the touchdown that ends the step comes about
     # this early (touchdown_depth), and the capture point, moving fast at landing, must be on target by then
     touchdown_lead: float = 0.0

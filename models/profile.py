@@ -53,6 +53,9 @@ class GaitSettings:
     swing_clearance: float = 0.02  # [m] h over the highest ground under the swing sole, unless a scenario sets it
     landing_by_contact: bool = False  # touchdown (contact) ends the step, not the clock (needs contact sensing)
     touchdown_depth: float = 0.0  # [m] the swing path ends this far below the landing point: touch down early
+    swing_approach_height: float = 0.0  # [m] the swing's final approach within this height of the landing ...
+    swing_approach_factor: float = 1.0  # ... is crossed this many times slower in the tractor's s (1: off)
+    swing_tow_clearance: bool = False  # raise the swing path until the predicted towed foot clears terrain edges
     min_swing_duration: float = 0.2  # [s] a lift-off later than T minus this delays the landing
     first_step_extra: float = 0.0  # [s] added to the first step's T (narrow soles: the CP reaches the pivot late)
     touchdown_lead: float = 0.0  # [s] the law's horizon ends this long before the swing's T (early touchdown)

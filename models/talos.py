@@ -22,7 +22,7 @@ PROFILE = RobotProfile(
     gait=GaitSettings(reach=0.45, swing_clearance=0.04, landing_by_contact=True, touchdown_depth=0.005,
                       min_swing_duration=0.3, com_filter_rate=50.0, cp_offset=True, touchdown_lead=0.010,
                       modify_landing=True, modify_landing_deadband=0.01, modify_landing_min_time=0.1, modify_landing_rate=5.0,
-                      modify_landing_tread_margin=0.02),
+                      modify_landing_tread_margin=0.02, swing_tow_clearance=True),
     urdf="talos_data/robots/talos_reduced_box.urdf",
     base_link="base_link",
     ankle_links=("leg_left_6_link", "leg_right_6_link"),

@@ -84,9 +84,10 @@ blocks = [{{ x = [0.35, 0.65], height = 0.05 }}]
 
 
 def test_a_too_small_clearance_strikes_the_riser_and_is_reported(tmp_path):
-    """5 mm over a 0.05 m block: the toe box hits the riser (the run may then fall; the strike is what counts)."""
+    """1 mm over a 0.05 m block: the toe box hits the riser (the run may then fall; the strike is what counts).
+    (At 5 mm the walker's path, raised until the predicted towed foot clears the edges, no longer strikes.)"""
     out = tmp_path / "low"
-    main(["run", str(_block_scene(tmp_path, 0.005)), "--out", str(out), "--quiet"])
+    main(["run", str(_block_scene(tmp_path, 0.001)), "--out", str(out), "--quiet"])
     summary = json.loads((out / "summary.json").read_text())
     assert summary["edge_contacts"] > 0
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings, strategies as st
 
-from controller.tractor import NurbsCurve, VirtualTractor, swing_path
+from controller.tractor import NurbsCurve, VirtualTractor, predict_tow, swing_path
 from models.terrain import Block, Terrain
 
 HEEL, TOE = 0.04, 0.05
@@ -134,3 +134,42 @@ def test_tractor_step_is_the_numpy_form_of_eqs_29_32():
         assert v_ref.tolist() == (v + f_vt * dt).tolist() and a_ref.tolist() == f_vt.tolist()
         assert tractor.position.tolist() == position.tolist() and tractor.state.s == s
         p, v = p_ref, v_ref
+
+
+def _final_approach_speed(path, duration: float) -> float:
+    """[m/s] vertical speed of the predicted towed foot when it first comes within 2 mm of the path's end height
+    after the top (the touchdown of a path ending `touchdown_depth` ~ 2-5 mm below the ground)."""
+    towed = predict_tow(path, duration, dt=1e-3)
+    z = towed[:, 2] - towed[-1, 2]
+    top = int(np.argmax(z))
+    i = top + int(np.argmax(z[top:] < 2e-3))
+    return float((towed[i, 2] - towed[i - 1, 2]) / 1e-3)
+
+
+def test_weighted_approach_keeps_the_geometry_and_slows_the_touchdown():
+    p0, p1 = np.array([0.0, 0.1, 0.0]), np.array([0.25, 0.1, -0.005])
+    plain = swing_path(p0, p1, None, 0.04)
+    slowed = swing_path(p0, p1, None, 0.04, approach_height=0.02, approach_factor=4.0)
+    assert np.array_equal(plain.points, slowed.points) and plain.length == slowed.length
+    # s is still a monotone parameter from takeoff to landing; the final approach takes a larger share of s, so
+    # the arc share runs ahead of s before it
+    s = np.linspace(0.0, 1.0, 201)
+    share = np.array([slowed.arc_fraction(x) for x in s])
+    assert share[0] == 0.0 and share[-1] == pytest.approx(1.0, abs=1e-12) and np.all(np.diff(share) >= 0.0)
+    assert slowed.arc_fraction(0.9) > 0.9 and plain.arc_fraction(0.9) == 0.9
+    # |dp/ds| reported per segment = the finite difference of the position along s
+    for x in (0.3, 0.95, 0.99):
+        h = 1e-7
+        fd = np.linalg.norm(slowed.evaluate(x + h)[0] - slowed.evaluate(x - h)[0]) / (2 * h)
+        assert slowed.evaluate_with_speed(x)[2] == pytest.approx(fd, rel=1e-5)
+    # measured: 0.35 -> 0.18 m/s 2 mm above the path's end (T 0.96 s, 0.25 m step, 0.04 m clearance)
+    v_plain, v_slowed = _final_approach_speed(plain, 0.96), _final_approach_speed(slowed, 0.96)
+    assert v_plain < -0.33 and -0.2 < v_slowed < 0.0
+
+
+def test_plain_arc_length_is_unchanged_by_the_weighting_code():
+    """approach_factor 1 (the default) gives the plain arc-length parameter: s is the arc share, |dp/ds| = L."""
+    path = swing_path(np.array([0.0, 0.1, 0.0]), np.array([0.3, 0.1, 0.1]), None, 0.04, approach_height=0.02)
+    for x in (0.0, 0.37, 1.0):
+        assert path.arc_fraction(x) == x
+        assert path.evaluate_with_speed(x)[2] == path.length

@@ -101,6 +101,8 @@ def walk_params(sc: Scenario, profile: Profile, sole) -> WalkParams:
                       tractor_mass=sc.walk.tractor_mass, tractor_alpha=sc.walk.tractor_alpha, sole=sole,
                       landing_by_contact=g.landing_by_contact, min_swing_duration=g.min_swing_duration,
                       modify_landing=g.modify_landing, max_step_length=g.reach, touchdown_depth=g.touchdown_depth,
+                      swing_approach_height=g.swing_approach_height, swing_approach_factor=g.swing_approach_factor,
+                      swing_tow_clearance=g.swing_tow_clearance,
                       first_step_extra=g.first_step_extra, cp_offset=g.cp_offset, touchdown_lead=g.touchdown_lead,
                       modify_landing_deadband=g.modify_landing_deadband,
                       modify_landing_min_time=g.modify_landing_min_time, modify_landing_rate=g.modify_landing_rate,
