@@ -63,6 +63,9 @@ class Walker:
         self.tick_ns = {"law": 0, "swing": 0}  # wall time of the last tick's law and swing stages [ns]
         self._lead_ticks = self._ticks(params.touchdown_lead)  # the law's horizon ends this early
         self._p_takeoff: np.ndarray | None = None  # [m] where the swing foot lifted off
+        self._cp_error_scheduled: float | None = None  # [m] |CP - target| when the law's horizon ended
+        # (tick, target [m], pivot ground [m], landing event data) of a law's horizon ending after its touchdown
+        self._scheduled_after = None
         self._swing_extra = 0.0  # [m] added to the swing clearance at lift-off for the towed foot to clear edges
         self._enter = {Phase.DOUBLE_SUPPORT: self._enter_double_support,
                        Phase.SINGLE_SUPPORT: self._enter_single_support, Phase.SETTLE: self._enter_settle}
@@ -105,7 +108,15 @@ class Walker:
     def tick(self, k: int, est: Estimate) -> Command:
         if self.phase is None:
             self._begin(k, est)
-        elif self.phase is Phase.SINGLE_SUPPORT and self._landed(k, est):
+        elif self.phase is Phase.SINGLE_SUPPORT and k == self._landing_tick - self._lead_ticks:
+            self._cp_error_scheduled = self._cp_target_error(est)  # the law's horizon ends: how close it got
+        if self._scheduled_after is not None and k == self._scheduled_after[0]:  # it ended after the touchdown
+            _, target, ground_z, data = self._scheduled_after
+            zeta = self._zeta(est.p_world_com, ground_z)
+            cp = est.p_world_com[:2] + est.v_world_com[:2] / zeta
+            data["cp_target_error_scheduled"] = float(np.linalg.norm(cp - target))
+            self._scheduled_after = None
+        if self.phase is Phase.SINGLE_SUPPORT and self._landed(k, est):
             self._switch(k, est, Phase.DOUBLE_SUPPORT)
         return self._run[self.phase](k, est)
 
@@ -191,6 +202,13 @@ class Walker:
             return touched or k >= self._landing_tick + self._ticks(TOUCHDOWN_GRACE)
         return k >= self._landing_tick
 
+    def _cp_target_error(self, est: Estimate) -> float:
+        """[m] the measured capture point's distance from the current step's target (`_cp_target`)."""
+        step = self.current_step
+        zeta = self._zeta(est.p_world_com, est.p_world_foot[step.side.other][2])
+        cp = est.p_world_com[:2] + est.v_world_com[:2] / zeta
+        return float(np.linalg.norm(cp - self._cp_target(step, zeta)))
+
     def _leave_single_support(self, k: int, est: Estimate) -> None:
         """Touchdown: record the landing (and the capture point then) and start the next step's clock."""
         step = self.current_step
@@ -205,7 +223,12 @@ class Walker:
         self.record_event(k, EventKind.LANDING, foot=step.side.value, error=landing.error,
                           cp_error=landing.cp_error, extended=self._step_extension_ticks * self.params.dt,
                           cp_target=cp_target.tolist(), cp_target_error=float(np.linalg.norm(cp - cp_target)),
-                          scheduled_tick=self._landing_tick - self._lead_ticks)
+                          scheduled_tick=self._landing_tick - self._lead_ticks,
+                          cp_target_error_scheduled=self._cp_error_scheduled)
+        if self._cp_error_scheduled is None:  # touchdown first: the CP is compared with this target then
+            self._scheduled_after = (self._landing_tick - self._lead_ticks, cp_target,
+                                     float(est.p_world_foot[step.side.other][2]), self.events[-1].data)
+        self._cp_error_scheduled = None
         self._step_extension_ticks = 0
         self.step_index += 1
         self.tractor = None

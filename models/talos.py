@@ -18,7 +18,7 @@ _POSTURE = {
 PROFILE = RobotProfile(
     name="talos",
     steps=StepLimits(nominal_length=0.25, max_length=0.32, max_rise=0.16, edge_margin=0.02,
-                     riser_margin=0.045, max_yaw=0.4, max_yaw_in_place=1.2),
+                     riser_margin=0.02, max_yaw=0.4, max_yaw_in_place=1.2),
     gait=GaitSettings(reach=0.45, swing_clearance=0.04, landing_by_contact=True, touchdown_depth=0.005,
                       min_swing_duration=0.3, com_filter_rate=50.0, cp_offset=True, touchdown_lead=0.010,
                       modify_landing=True, modify_landing_deadband=0.01, modify_landing_min_time=0.1, modify_landing_rate=5.0,

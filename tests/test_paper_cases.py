@@ -42,6 +42,16 @@ def test_cases_1_to_3_land_the_capture_point_exactly(foot_guided_runs, case):
     assert max(errors) <= CP_TOLERANCE, errors
 
 
+@pytest.mark.parametrize("case", [1, 2, 3])
+def test_cases_1_to_3_law_horizon_is_the_touchdown(foot_guided_runs, case):
+    """On the point mass the step lands by the clock: the capture point at the end of the law's horizon is the one
+    at touchdown, on target."""
+    from controller.types import EventKind
+
+    for e in (e for e in foot_guided_runs[case].walker.events if e.kind is EventKind.LANDING):
+        assert e.data["cp_target_error_scheduled"] == e.data["cp_target_error"] <= CP_TOLERANCE
+
+
 def test_case_4_capture_point_error_is_the_last_ticks_noise(foot_guided_runs):
     """With the ZMP noisy every tick, the law still corrects everything but the last tick's noise: the CP
     misses by (exp(zeta dt) - 1) |ZMP noise of that tick| (measured equal to 3e-17 m; 4.1e-5 - 4.9e-5 m)."""

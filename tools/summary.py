@@ -48,7 +48,11 @@ def summarise(r: RunResult) -> dict:
         "error": float(f"{l.error:.3e}"), "cp_error": float(f"{l.cp_error:.3e}"),
     } for l in w.landings]
     # the law's own target (the landing point, or the periodic-gait capture point) vs the capture point at touchdown
-    cp_target = [e.data["cp_target_error"] for e in w.events if e.kind is EventKind.LANDING]
+    landing_events = [e for e in w.events if e.kind is EventKind.LANDING]
+    cp_target = [e.data["cp_target_error"] for e in landing_events]
+    # and at the end of the law's horizon (the scheduled landing tick), for the steps still in the air then
+    cp_scheduled = [e.data["cp_target_error_scheduled"] for e in landing_events
+                    if e.data["cp_target_error_scheduled"] is not None]
     for landing, err in zip(landings, cp_target):
         landing["cp_target_error"] = float(f"{err:.3e}")
     speeds = [_touchdown_speed(tr, l.foot, l.tick) for l in w.landings]
@@ -66,6 +70,7 @@ def summarise(r: RunResult) -> dict:
         "max_zmp_outside_support": float(f"{w.max_zmp_outside_support:.3e}"),
         "max_cp_error": max((l["cp_error"] for l in landings), default=None),
         "cp_target_error": _percentiles(cp_target),
+        "cp_target_error_scheduled": _percentiles(cp_scheduled),
         "touchdown_speed": _percentiles(speeds),
         "final_com": _vec(final_com),
         "at_rest": r.at_rest, "final_cp_inside_support": r.final_cp_inside,
