@@ -23,7 +23,7 @@ import numpy as np
 from controller import foot_guided, landing
 from controller.planners import FootGuidedPlanner, StepContext
 from controller.support import Side, SupportRegion, rotation_2d, sole_x_envelope
-from controller.tractor import VirtualTractor, clear_swing_path, swing_path
+from controller.tractor import VirtualTractor, clear_swing_path, predicted_touchdown, swing_path
 from controller.types import (Command, ControllerError, Estimate, Event, EventKind, Footstep, Landing, Phase,
                               WalkParams, wrap_angle)
 
@@ -108,14 +108,7 @@ class Walker:
     def tick(self, k: int, est: Estimate) -> Command:
         if self.phase is None:
             self._begin(k, est)
-        elif self.phase is Phase.SINGLE_SUPPORT and k == self._landing_tick - self._lead_ticks:
-            self._cp_error_scheduled = self._cp_target_error(est)  # the law's horizon ends: how close it got
-        if self._scheduled_after is not None and k == self._scheduled_after[0]:  # it ended after the touchdown
-            _, target, ground_z, data = self._scheduled_after
-            zeta = self._zeta(est.p_world_com, ground_z)
-            cp = est.p_world_com[:2] + est.v_world_com[:2] / zeta
-            data["cp_target_error_scheduled"] = float(np.linalg.norm(cp - target))
-            self._scheduled_after = None
+        self._note_law_horizon(k, est)
         if self.phase is Phase.SINGLE_SUPPORT and self._landed(k, est):
             self._switch(k, est, Phase.DOUBLE_SUPPORT)
         return self._run[self.phase](k, est)
@@ -176,6 +169,11 @@ class Walker:
         self._yaw_takeoff = float(est.yaw_world_foot[swing])
         path = self._start_tractor(self._p_takeoff, k, self._yaw_takeoff)
         self._lift_tick = k
+        p = self.params
+        if p.touchdown_lead_predicted:  # the law's horizon ends when the towed foot is predicted to touch down
+            duration = max((self._landing_tick - k) * p.dt, p.dt)
+            touch = predicted_touchdown(path, duration, p.touchdown_depth, p.tractor_mass, p.tractor_alpha)
+            self._lead_ticks = self._ticks(duration - touch)
         self.record_event(k, EventKind.LIFT_OFF, foot=swing.value, path=path.sample(48))
 
     def _run_single_support(self, k: int, est: Estimate) -> Command:
@@ -201,6 +199,17 @@ class Walker:
                        and lifted_for >= self._ticks(0.5 * self.params.min_swing_duration))
             return touched or k >= self._landing_tick + self._ticks(TOUCHDOWN_GRACE)
         return k >= self._landing_tick
+
+    def _note_law_horizon(self, k: int, est: Estimate) -> None:
+        """At the end of the law's horizon (the scheduled landing tick), how close the capture point is to the
+        law's target: for the step in the air, or for the last landing when its touchdown came first."""
+        if self.phase is Phase.SINGLE_SUPPORT and k == self._landing_tick - self._lead_ticks:
+            self._cp_error_scheduled = self._cp_target_error(est)
+        if self._scheduled_after is not None and k == self._scheduled_after[0]:
+            _, target, ground_z, data = self._scheduled_after
+            cp = est.p_world_com[:2] + est.v_world_com[:2] / self._zeta(est.p_world_com, ground_z)
+            data["cp_target_error_scheduled"] = float(np.linalg.norm(cp - target))
+            self._scheduled_after = None
 
     def _cp_target_error(self, est: Estimate) -> float:
         """[m] the measured capture point's distance from the current step's target (`_cp_target`)."""

@@ -391,6 +391,18 @@ def predict_tow(path: ArcLengthPath, duration: float, mass: float = 1.0, alpha: 
     return out
 
 
+def predicted_touchdown(path: ArcLengthPath, duration: float, depth: float, mass: float = 1.0,
+                        alpha: float = 2.0 / 3.0, dt: float = 0.002) -> float:
+    """[s] after the start of a tow over `duration` [s] when the predicted towed foot (`predict_tow`) first comes
+    within `depth` [m] of the path's end height after the path's top: the touchdown of a path that ends `depth`
+    below the ground (`duration` if it never does)."""
+    towed = predict_tow(path, duration, mass, alpha, dt)
+    z = towed[:, 2] - (float(path.points[-1, 2]) + depth)
+    top = int(np.argmax(towed[:, 2]))
+    below = np.flatnonzero(z[top:] <= 0.0)
+    return duration if len(below) == 0 else min((top + int(below[0])) * dt, duration)
+
+
 def edge_clearance(points: np.ndarray, ground, heel: float, toe: float) -> float:
     """Smallest height [m] of the sole plane over the higher side of a terrain edge it passes, where the foot
     could strike it (inf when none): a riser ahead of the foot (ground rising in the direction of travel)

@@ -192,6 +192,7 @@ class WalkParams:
     # [s] the law's horizon ends this long before the swing's T: the touchdown that ends the step comes about
     # this early (touchdown_depth), and the capture point, moving fast at landing, must be on target by then
     touchdown_lead: float = 0.0
+    touchdown_lead_predicted: bool = False  # instead: from the towed foot predicted at lift-off, step by step
     first_step_extra: float = 0.0  # [s] added to T of the first step (from standing the CP must first reach the pivot)
     cp_offset: bool = False  # aim the law at the periodic-gait capture point toward the next step, not the landing
 

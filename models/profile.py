@@ -59,6 +59,7 @@ class GaitSettings:
     min_swing_duration: float = 0.2  # [s] a lift-off later than T minus this delays the landing
     first_step_extra: float = 0.0  # [s] added to the first step's T (narrow soles: the CP reaches the pivot late)
     touchdown_lead: float = 0.0  # [s] the law's horizon ends this long before the swing's T (early touchdown)
+    touchdown_lead_predicted: bool = False  # instead: from the towed foot predicted at each lift-off
     modify_landing: bool = True  # move the landing point when no duration extension keeps the ZMP inside
     modify_landing_deadband: float = 0.0  # [m] only when the desired ZMP is this far outside the support
     modify_landing_min_time: float = 0.0  # [s] not with less time than this left

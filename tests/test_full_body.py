@@ -193,10 +193,11 @@ def test_same_scenario_same_result(scenarios_dir):
 
 
 def test_talos_reports_the_capture_point_error_at_touchdown_and_at_the_law_horizon(talos_smoke):
-    """The law's own target against the capture point at touchdown (the contact comes ~15 ms early) and at the end
-    of the law's horizon (the scheduled tick, after the touchdown): measured 9.3 / 7.0 mm max, touchdowns 0.39 m/s."""
+    """The law's own target against the capture point at touchdown and at the end of the law's horizon (the
+    touchdown predicted from the towed foot at lift-off): measured 2.7 / 1.4 mm max, touchdowns at 0.23 m/s (with
+    the plain arc-length tractor and a fixed 10 ms lead: 9.3 / 7.0 mm, 0.39 m/s)."""
     summary = talos_smoke[2]
     at_touchdown, at_horizon = summary["cp_target_error"], summary["cp_target_error_scheduled"]
-    assert 0.0 < at_horizon["max"] < at_touchdown["max"] < 0.012
+    assert 0.0 < at_horizon["max"] < 0.002 and 0.0 < at_touchdown["max"] < 0.004
     assert len([l for l in summary["landings"] if "cp_target_error" in l]) == summary["steps_landed"]
-    assert 0.2 < summary["touchdown_speed"]["max"] < 0.6
+    assert 0.15 < summary["touchdown_speed"]["max"] < 0.3

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings, strategies as st
 
-from controller.tractor import NurbsCurve, VirtualTractor, predict_tow, swing_path
+from controller.tractor import NurbsCurve, VirtualTractor, predict_tow, predicted_touchdown, swing_path
 from models.terrain import Block, Terrain
 
 HEEL, TOE = 0.04, 0.05
@@ -173,3 +173,20 @@ def test_plain_arc_length_is_unchanged_by_the_weighting_code():
     for x in (0.0, 0.37, 1.0):
         assert path.arc_fraction(x) == x
         assert path.evaluate_with_speed(x)[2] == path.length
+
+
+def test_predicted_touchdown_is_where_the_towed_foot_reaches_the_ground():
+    """A path ending `depth` below the landing point: the predicted towed foot is above the ground one sample
+    before the predicted touchdown and on it then; the slowed approach moves the touchdown earlier (measured leads
+    before T: 15 ms plain, 29 ms with the final 3 cm counted 3x)."""
+    p0, depth, T = np.array([0.0, 0.1, 0.0]), 0.005, 0.96
+    p1 = np.array([0.25, 0.1, -depth])
+    leads = []
+    for kwargs in ({}, {"approach_height": 0.03, "approach_factor": 3.0}):
+        path = swing_path(p0, p1, None, 0.04, **kwargs)
+        t = predicted_touchdown(path, T, depth, dt=1e-3)
+        towed = predict_tow(path, T, dt=1e-3)
+        i = int(round(t / 1e-3))
+        assert towed[i, 2] <= 0.0 < towed[i - 1, 2]
+        leads.append(T - t)
+    assert 0.005 < leads[0] < 0.025 and leads[1] > leads[0] + 0.01

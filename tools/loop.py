@@ -104,6 +104,7 @@ def walk_params(sc: Scenario, profile: Profile, sole) -> WalkParams:
                       swing_approach_height=g.swing_approach_height, swing_approach_factor=g.swing_approach_factor,
                       swing_tow_clearance=g.swing_tow_clearance,
                       first_step_extra=g.first_step_extra, cp_offset=g.cp_offset, touchdown_lead=g.touchdown_lead,
+                      touchdown_lead_predicted=g.touchdown_lead_predicted,
                       modify_landing_deadband=g.modify_landing_deadband,
                       modify_landing_min_time=g.modify_landing_min_time, modify_landing_rate=g.modify_landing_rate,
                       modify_landing_tread_margin=g.modify_landing_tread_margin)
