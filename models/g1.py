@@ -48,6 +48,8 @@ PROFILE = RobotProfile(
         JointGroup(r"_wrist_", natural_frequency=(50 / 0.004) ** 0.5, damping_ratio=(50 / 0.004) ** 0.5 / 100, armature=0.004),
         JointGroup(r"_(shoulder|elbow)_", natural_frequency=(300 / 0.004) ** 0.5, damping_ratio=(300 / 0.004) ** 0.5 / 100, armature=0.004),
     ),
+    # com_height_lead_up 1: on a step up the COM rises only as the trailing foot does; rising at lift-off it
+    # straightened the trailing knee to its limit within 0.25 s (IK jumps, every leg joint saturated).
     wbc=WbcParams(fixed_joints=r"_(shoulder|elbow|wrist)_", ankle_joints=r"^{side}_ankle_",
-                  zmp_compensation_measured=1.0),
+                  zmp_compensation_measured=1.0, com_height_lead_up=1.0),
 )
