@@ -184,6 +184,17 @@ def test_g1_walks_down_five_stairs(scenarios_dir, tmp_path):
     assert summary["at_rest"] and summary["final_com"][0] > 1.9
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["g1_blocks", "sweeps/bases/g1_random_terrain"])
+def test_g1_steps_up_and_down_blocks_and_flights(scenarios_dir, tmp_path, name):
+    from conftest import walk_terrain
+
+    # The random walkway (seed 0) steps up 0.056 m at step 10; both fell before the COM-height lead on step ups.
+    # measured: landings <= 1.7e-4 m off
+    summary = walk_terrain(scenarios_dir / f"{name}.toml", tmp_path / "walk", max_landing_error=5e-4)
+    assert summary["at_rest"] and summary["final_cp_inside_support"]
+
+
 def test_same_scenario_same_result(scenarios_dir):
     sc = load(scenarios_dir / "talos_smoke.toml")
     a, b = (run_scenario(sc, duration=1.0) for _ in range(2))
