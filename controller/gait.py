@@ -21,6 +21,7 @@ import time
 import numpy as np
 
 from controller import foot_guided, landing
+from controller.footsteps import FootstepError
 from controller.planners import FootGuidedPlanner, StepContext
 from controller.support import Side, SupportRegion, rotation_2d, sole_x_envelope
 from controller.tractor import VirtualTractor, clear_swing_path, predicted_touchdown, swing_path
@@ -129,7 +130,10 @@ class Walker:
         """Online allocation: decide the next landing from the measured feet (nothing left: settle)."""
         if self.allocator is not None and self.step_index >= len(self.steps):
             last = self.steps[-1].side if self.steps else None
-            step = self.allocator.next_step(est.p_world_foot, last, est.yaw_world_foot)
+            try:
+                step = self.allocator.next_step(est.p_world_foot, last, est.yaw_world_foot)
+            except FootstepError as e:  # the plan checked before the run held from the planned feet, not these
+                raise ControllerError(f"no next footstep from where the feet are ({e})") from None
             if step is not None:
                 self.steps.append(step)
                 self.record_event(k, EventKind.FOOTSTEP, foot=step.side.value, at=step.p_world.tolist(),

@@ -11,7 +11,12 @@ path length [m]), so that coincident control points (a cusp of the NURBS paramet
 tractor; the traction f_VT [m/s^2] is an acceleration of the foot and its reaction on the tractor is the force
 m_foot f_VT projected on the unit tangent, so that eq. 29 reads, dimensionally consistent,
 
-    s'' = uA - (m_foot / m_VT) f_VT . t / L,   t = dp_r/ds / L.
+    s'' = uA - (m_foot / m_VT) f_VT . t / |dp_r/ds|,   t = dp_r/ds / |dp_r/ds|.
+
+Optionally the final approach (the last few cm above the landing) counts a factor k times its length in s
+(`ArcLengthPath`): the tractor, whose s law ends at rest at T, crosses it k times slower, and the towed foot,
+which otherwise catches the tractor up in the last ~10 ms and lands at ~0.4 m/s, touches down gently;
+|dp_r/ds| is then L_s / k there and L_s elsewhere (L_s the weighted length).
 
 A foot that turns (a footstep with a yaw) is turned along the way by the tractor's own progress: its heading
 reference is linear in s from the takeoff heading to the landing heading. The path stays in the vertical plane

@@ -134,3 +134,21 @@ def test_a_foot_before_a_riser_up_keeps_the_riser_margin():
     assert max(s.p_world[0] + TALOS_SOLE.toe_from_point for s in before_riser) <= 0.6 - 0.045 + 1e-9
     down = Terrain("stairs", start=0.6, rise=-0.10, run=0.30, count=3)  # a riser going down needs no more
     assert FootstepAllocator(down, TALOS_SOLE, limits, (1.8, 0.0)).fits(0.6 - 0.02 - TALOS_SOLE.toe_from_point)
+
+
+def test_a_step_the_allocator_cannot_take_from_the_measured_feet_stops_the_walker():
+    """The plan is checked from the planned feet before a run; a foot that landed elsewhere (a push, a modified
+    landing) can leave no foothold within reach: the walker stops with ControllerError (the loop's fall), not a
+    traceback."""
+    from controller.gait import Walker
+    from controller.types import ControllerError, Estimate, WalkParams
+
+    terrain = Terrain("stairs", start=0.5, rise=0.03, run=0.20, count=3)  # 0.20 m treads, 0.21 m sole
+    alloc = FootstepAllocator(terrain, TALOS_SOLE, TALOS_LIMITS, (2.0, 0.0))
+    feet = {Side.LEFT: np.array([0.375, 0.085, 0.0]), Side.RIGHT: np.array([0.375, -0.085, 0.0])}
+    alloc.next_step(feet, None)  # toes at the tread's edge margin: a step in place, the second one is an error
+    walker = Walker([], WalkParams(sole=TALOS_SOLE), ground=terrain, allocator=alloc)
+    est = Estimate(np.array([0.0, 0.0, 0.87]), np.zeros(3), feet, {s: np.zeros(3) for s in Side},
+                   {s: True for s in Side})
+    with pytest.raises(ControllerError, match=r"^no next footstep from where the feet are \(no foothold within"):
+        walker.tick(0, est)
