@@ -21,6 +21,7 @@ PROFILE = RobotProfile(
     # is, so the first step gets 0.5 s more for a usable swing.
     gait=GaitSettings(reach=0.35, swing_clearance=0.04, landing_by_contact=True, touchdown_depth=0.005,
                       min_swing_duration=0.3, com_filter_rate=50.0, first_step_extra=0.5, cp_offset=True,
+                      swing_approach_height=0.03, swing_approach_factor=3.0, touchdown_lead=0.01,
                       modify_landing=True, modify_landing_deadband=0.01, modify_landing_min_time=0.2,
                       modify_landing_rate=2.0, modify_landing_tread_margin=0.03),
     urdf="g1_description/urdf/g1_29dof_rev_1_0.urdf",
