@@ -19,7 +19,7 @@ PROFILE = RobotProfile(
                      max_lateral=0.06),
     # From standing the desired ZMP enters the 6 cm wide pivot sole only ~0.52 s into the first step whatever T
     # is, so the first step gets 0.5 s more for a usable swing.
-    gait=GaitSettings(reach=0.35, swing_clearance=0.04, landing_by_contact=True, touchdown_depth=0.005,
+    gait=GaitSettings(reach=0.35, swing_clearance=0.05, landing_by_contact=True, touchdown_depth=0.005,
                       min_swing_duration=0.3, com_filter_rate=50.0, first_step_extra=0.5, cp_offset=True,
                       swing_approach_height=0.03, swing_approach_factor=3.0, touchdown_lead=0.01,
                       modify_landing=True, modify_landing_deadband=0.01, modify_landing_min_time=0.2,

@@ -167,13 +167,15 @@ def test_full_body_ten_step_walk_with_dcm(name, ss_mean, scenarios_dir):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("force,survives", [(105.0, True), (110.0, False)])
-def test_talos_lateral_push_with_dcm(force, survives, tmp_path, scenarios_dir):
+@pytest.mark.parametrize("planner,force,survives", [("dcm", 110.0, True), ("dcm", 115.0, False),
+                                                    ("foot_guided", 185.0, True), ("foot_guided", 190.0, False)])
+def test_talos_lateral_push_dcm_vs_foot_guided(planner, force, survives, tmp_path, scenarios_dir):
     """0.1 s on the base at mid single support (t = 1.75 s), toward the pivot's outside: DCM tracking survives
-    105 N and falls at 110 N (measured; the foot-guided law survives 120 N there)."""
+    110 N and falls at 115 N, the foot-guided law (landing-point modification) survives 185 N and falls at 190 N
+    (measured: 1.7x)."""
     text = (scenarios_dir / "talos_flat.toml").read_text()
     path = tmp_path / "talos_push.toml"
     path.write_text(text + f'\n[[disturbances]]\nkind = "push"\nstart = 1.75\nduration = 0.1\n'
                            f'force = [0.0, {force}, 0.0]\n')
-    r = run_scenario(load(path), "dcm")
+    r = run_scenario(load(path), planner)
     assert r.completed is survives, r.fall_reason

@@ -195,6 +195,22 @@ def test_g1_steps_up_and_down_blocks_and_flights(scenarios_dir, tmp_path, name):
     assert summary["at_rest"] and summary["final_cp_inside_support"]
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("robot,seed", [("talos", 5), ("talos", 13), ("talos", 0), ("g1", 9), ("g1", 19)])
+def test_random_walkways_that_fell_before(scenarios_dir, tmp_path, robot, seed):
+    """Random walkways that fell or were refused before this profile: TALOS seed 5 (both feet left the ground
+    stepping off a 0.083 m block), 13 (a toe strike), 0 (refused: a 0.25 m tread before a riser); G1 seeds 9 and
+    19 (bounced off a touchdown at ~4 x its weight)."""
+    from conftest import walk_terrain
+
+    text = (scenarios_dir / "sweeps" / "bases" / f"{robot}_random_terrain.toml").read_text()
+    assert "\nseed = 0\n" in text
+    path = tmp_path / f"{robot}_random_{seed}.toml"
+    path.write_text(text.replace("\nseed = 0\n", f"\nseed = {seed}\n"))
+    summary = walk_terrain(path, tmp_path / "walk", max_landing_error=5e-4)
+    assert summary["at_rest"]
+
+
 def test_same_scenario_same_result(scenarios_dir):
     sc = load(scenarios_dir / "talos_smoke.toml")
     a, b = (run_scenario(sc, duration=1.0) for _ in range(2))

@@ -311,7 +311,7 @@ def test_interrupt_keeps_rows_and_resume_finishes(reference, tmp_path):
 def test_crashing_run_is_a_row(tmp_path, monkeypatch):
     """A run that raises (a bug, not bad input) becomes a row with its error, exit 1; bad input found only at
     run time becomes exit 2. run_one is what every worker runs; execute is replaced in this process."""
-    import tools.cli
+    import tools.execute
     from tools.sweep import run_one
 
     task = {"data": {"robot": "point-mass", "walk": {"step_duration": 0.8, "steps": [
@@ -320,14 +320,14 @@ def test_crashing_run_is_a_row(tmp_path, monkeypatch):
     def boom(*args, **kwargs):
         raise RuntimeError("boom\nsecond line")
 
-    monkeypatch.setattr(tools.cli, "execute", boom)
+    monkeypatch.setattr(tools.execute, "execute", boom)
     row = run_one(task)["row"]
     assert row["exit"] == 1 and row["error"] == "RuntimeError: boom" and row["seed"] == 3
 
     def bad(*args, **kwargs):
-        raise tools.cli.BadInput("walk.goal: unreachable (got [9.0, 0.0])")
+        raise tools.execute.BadInput("walk.goal: unreachable (got [9.0, 0.0])")
 
-    monkeypatch.setattr(tools.cli, "execute", bad)
+    monkeypatch.setattr(tools.execute, "execute", bad)
     row = run_one(task)["row"]
     assert row["exit"] == 2 and row["error"] == "walk.goal: unreachable (got [9.0, 0.0])"
 

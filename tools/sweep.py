@@ -327,7 +327,7 @@ def run_one(task: dict) -> dict:
     import tempfile
 
     os.environ.setdefault("MPLBACKEND", "Agg")
-    from tools.cli import BadInput, execute
+    from tools.execute import BadInput, execute
 
     wall0 = time.perf_counter()
     row = {"seed": task["seed"], "exit": None, "error": None}
@@ -736,8 +736,3 @@ def cmd_sweep(args) -> int:
     return run_sweep(sweep, runs, args.out, backend, resume=args.resume, recordings=args.recordings,
                      quiet=args.quiet, command=_command(args))
 
-
-if __name__ == "__main__":
-    from tools.cli import main
-
-    raise SystemExit(main(["sweep", *sys.argv[1:]]))
