@@ -11,7 +11,7 @@ from controller.support import Side, SoleShape
 from models.terrain import Block, Terrain
 from tools.cli import main
 from tools.loop import run_scenario
-from tools.scenario import parse
+from tools.scenario import ScenarioError, parse
 
 TALOS_SOLE = SoleShape(0.21, 0.13, 0.105)
 TALOS_LIMITS = StepLimits(nominal_length=0.25, max_length=0.30, max_rise=0.12, stance_width=0.17, edge_margin=0.02)
@@ -152,3 +152,31 @@ def test_a_step_the_allocator_cannot_take_from_the_measured_feet_stops_the_walke
                    {s: True for s in Side})
     with pytest.raises(ControllerError, match=r"^no next footstep from where the feet are \(no foothold within"):
         walker.tick(0, est)
+
+
+def test_step_length_key_sets_the_allocators_level_step(tmp_path):
+    """walk.step_length: the goal walk's steps on level ground are that long (the last one as far as the goal)."""
+    data = {"robot": "talos", "walk": {"step_duration": 1.2, "goal": [1.0, 0.0], "step_length": 0.3}}
+    sc = parse(data, tmp_path / "long.toml")
+    assert sc.walk.step_length == 0.3
+    from models.robots import PROFILES
+    from tools.loop import make_allocator
+
+    feet = _feet()
+    _, plan = make_allocator(sc, PROFILES["talos"], TALOS_SOLE, feet)
+    xs = [round(float(s.p_world[0]), 6) for s in plan]
+    assert xs[:3] == [0.3, 0.6, 0.9] and xs[-1] == 1.0
+
+
+@pytest.mark.parametrize("walk,message", [
+    ({"step_duration": 1.2, "goal": [1.0, 0.0], "step_length": 0.5},
+     "walk.step_length: must be <= 0.32 m, the longest step of talos (models/talos.py) (got 0.5)"),
+    ({"step_duration": 1.2, "goal": [1.0, 0.0], "step_length": -0.1},
+     "walk.step_length: must be > 0"),
+    ({"step_duration": 1.2, "steps": [{"foot": "left", "at": [0.2, 0.085, 0.0]}], "step_length": 0.2},
+     "walk.step_length: is the online allocator's step: give walk.goal, not walk.steps (got 0.2)"),
+])
+def test_step_length_key_errors(tmp_path, walk, message):
+    with pytest.raises(ScenarioError) as e:
+        parse({"robot": "talos", "walk": walk}, tmp_path / "bad.toml")
+    assert message in str(e.value) and str(e.value).startswith(str(tmp_path / "bad.toml"))

@@ -137,6 +137,8 @@ def make_allocator(sc: Scenario, profile: Profile, sole, start_feet: dict, start
 
     stance = float(abs(start_feet[Side.LEFT][1] - start_feet[Side.RIGHT][1]))
     limits = dataclasses.replace(profile.steps, stance_width=stance)
+    if sc.walk.step_length is not None:
+        limits = dataclasses.replace(limits, nominal_length=sc.walk.step_length)
     try:
         allocator = FootstepAllocator(sc.terrain, sole, limits, sc.walk.goal)
         plan = allocator.plan(start_feet, yaws=start_yaws)

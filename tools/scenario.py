@@ -161,6 +161,7 @@ class Walk:
     goal: tuple[float, ...] | None = None  # [x, y] [m] or [x, y, yaw] [m, m, rad]
     tractor_mass: float = 1.0  # [kg]
     tractor_alpha: float = 2.0 / 3.0
+    step_length: float | None = None  # [m] goal walks: the allocator's step on level ground (None: the profile's)
 
 
 @dataclass(frozen=True)
@@ -586,6 +587,14 @@ def _walk(path: Path, table, robot: str) -> Walk:
         r.fail("tractor_alpha", "must be in (0, 1)", alpha)
     if r.has("steps") == r.has("goal"):
         r.fail("steps", "give exactly one of steps and goal", r.table.get("steps"))
+    step_length = r.number("step_length", None, positive=True)
+    if step_length is not None:
+        longest = PROFILES[robot].steps.max_length
+        if not r.has("goal"):
+            r.fail("step_length", "is the online allocator's step: give walk.goal, not walk.steps", step_length)
+        if step_length > longest:
+            r.fail("step_length", f"must be <= {longest:g} m, the longest step of {robot} (models/{robot}.py)",
+                   step_length)
     steps = goal = None
     if r.has("steps"):
         raw = r.raw("steps")
@@ -611,7 +620,7 @@ def _walk(path: Path, table, robot: str) -> Walk:
         if len(goal) == 3 and abs(goal[2]) > math.pi:
             r.fail("goal", "the heading (third element) must be within [-pi, pi] rad", list(goal))
     r.finish()
-    return Walk(step_duration, clearance, steps, goal, tractor_mass, alpha)
+    return Walk(step_duration, clearance, steps, goal, tractor_mass, alpha, step_length)
 
 
 def _disturbances(path: Path, items, point_mass: bool, dt: float) -> tuple[Disturbance, ...]:
