@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from tools.execute import BadInput, execute
-from tools.scenario import PLANNERS, ScenarioError, load
+from tools.scenario import PLANNERS, ScenarioError, check_output_dir, load
 
 PAPER_CASES = ("paper_case_1", "paper_case_2", "paper_case_3", "paper_case_4")
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
