@@ -105,6 +105,11 @@ class Walker:
             raise ControllerError(f"the COM is {float(height):.3f} m over the support sole: no pendulum left")
         return foot_guided.zeta_from_height(height, self.gravity)
 
+    def _capture_point(self, est: Estimate, ground_height: float) -> tuple[np.ndarray, float]:
+        """(the measured capture point (2,) [m], zeta [1/s]) over ground at ground_height [m]."""
+        zeta = self._zeta(est.p_world_com, ground_height)
+        return est.p_world_com[:2] + est.v_world_com[:2] / zeta, zeta
+
     # ---- the state machine ------------------------------------------------------------------------
     def tick(self, k: int, est: Estimate) -> Command:
         if self.phase is None:
@@ -175,7 +180,7 @@ class Walker:
         self._lift_tick = k
         p = self.params
         if p.touchdown_lead_predicted:  # the law's horizon ends when the towed foot is predicted to touch down
-            duration = max((self._landing_tick - k) * p.dt, p.dt)
+            duration = self._swing_time_left(k)
             touch = predicted_touchdown(path, duration, p.touchdown_depth, p.tractor_mass, p.tractor_alpha)
             self._lead_ticks = self._ticks(duration - touch)
         self.record_event(k, EventKind.LIFT_OFF, foot=swing.value, path=path.sample(48))
@@ -194,14 +199,14 @@ class Walker:
 
     def _landed(self, k: int, est: Estimate) -> bool:
         if self.params.landing_by_contact:
-            swing = self.current_step.side
-            lifted_for = k - self._lift_tick
+            if k >= self._landing_tick + self._ticks(TOUCHDOWN_GRACE):
+                return True
+            if not est.foot_contact[self.current_step.side]:
+                return False
             # A contact early in the swing (a toe scraping the tread it leaves) is not a touchdown.
             late_in_swing = (self.tractor is not None and
                              self.tractor.path.arc_fraction(self.tractor.state.s) >= TOUCHDOWN_MIN_PROGRESS)
-            touched = (est.foot_contact[swing] and late_in_swing
-                       and lifted_for >= self._ticks(0.5 * self.params.min_swing_duration))
-            return touched or k >= self._landing_tick + self._ticks(TOUCHDOWN_GRACE)
+            return late_in_swing and k - self._lift_tick >= self._ticks(0.5 * self.params.min_swing_duration)
         return k >= self._landing_tick
 
     def _note_law_horizon(self, k: int, est: Estimate) -> None:
@@ -211,28 +216,26 @@ class Walker:
             self._cp_error_scheduled = self._cp_target_error(est)
         if self._scheduled_after is not None and k == self._scheduled_after[0]:
             _, target, ground_z, data = self._scheduled_after
-            cp = est.p_world_com[:2] + est.v_world_com[:2] / self._zeta(est.p_world_com, ground_z)
+            cp, _ = self._capture_point(est, ground_z)
             data["cp_target_error_scheduled"] = float(np.linalg.norm(cp - target))
             self._scheduled_after = None
 
     def _cp_target_error(self, est: Estimate) -> float:
         """[m] the measured capture point's distance from the current step's target (`_cp_target`)."""
         step = self.current_step
-        zeta = self._zeta(est.p_world_com, est.p_world_foot[step.side.other][2])
-        cp = est.p_world_com[:2] + est.v_world_com[:2] / zeta
+        cp, zeta = self._capture_point(est, est.p_world_foot[step.side.other][2])
         return float(np.linalg.norm(cp - self._cp_target(step, zeta)))
 
     def _leave_single_support(self, k: int, est: Estimate) -> None:
         """Touchdown: record the landing (and the capture point then) and start the next step's clock."""
         step = self.current_step
-        p_com, v_com = est.p_world_com, est.v_world_com
-        cp = p_com[:2] + v_com[:2] / self._zeta(p_com, est.p_world_foot[step.side.other][2])
+        cp, zeta = self._capture_point(est, est.p_world_foot[step.side.other][2])
         landing = Landing(step.side, k, (k - self._step_start_tick) * self.params.dt,
                           np.asarray(step.p_world, dtype=float), est.p_world_foot[step.side].copy(), cp,
                           step.yaw, float(est.yaw_world_foot[step.side]))
         self.landings.append(landing)
         # The law aims at its own target (cp_offset: ahead of the landing point), by the scheduled landing tick.
-        cp_target = self._cp_target(step, self._zeta(p_com, est.p_world_foot[step.side.other][2]))
+        cp_target = self._cp_target(step, zeta)
         self.record_event(k, EventKind.LANDING, foot=step.side.value, error=landing.error,
                           cp_error=landing.cp_error, extended=self._step_extension_ticks * self.params.dt,
                           cp_target=cp_target.tolist(), cp_target_error=float(np.linalg.norm(cp - cp_target)),
@@ -258,8 +261,7 @@ class Walker:
         t_law = time.perf_counter_ns()
         region = self.support_region(est, None)
         ground_z = 0.5 * (est.p_world_foot[Side.LEFT][2] + est.p_world_foot[Side.RIGHT][2])
-        zeta = self._zeta(est.p_world_com, ground_z)
-        cp = est.p_world_com[:2] + est.v_world_com[:2] / zeta
+        cp, zeta = self._capture_point(est, ground_z)
         # xi' = zeta (xi - zmp) = -rate (xi - goal)  <=>  zmp = xi + rate / zeta (xi - goal)
         zmp = cp + self.params.settle_rate / zeta * (cp - self.rest_goal)
         zmp = region.closest_point(zmp)
@@ -417,6 +419,10 @@ class Walker:
         self._start_tractor(self._p_takeoff, k, self._yaw_takeoff, reaim=True)
         self.tractor.resume(state)
 
+    def _swing_time_left(self, k: int) -> float:
+        """[s] from tick k to the swing's landing tick (at least one tick)."""
+        return max((self._landing_tick - k) * self.params.dt, self.params.dt)
+
     def _start_tractor(self, p_world_foot: np.ndarray, k: int, yaw_foot: float = 0.0, reaim: bool = False):
         """A tractor on a new path from the foot's current point and heading yaw_foot [rad] to the current step's
         landing point and heading (tick k). The ground under the sole is taken over the sole's world-x extent
@@ -431,10 +437,9 @@ class Walker:
             path = swing_path(p_world_foot, p_end, self.ground, p.swing_clearance + self._swing_extra,
                               heel=heel, toe=toe, **approach)
         else:
-            duration = max((self._landing_tick - k) * p.dt, p.dt)
             path, self._swing_extra = clear_swing_path(p_world_foot, p_end, self.ground, p.swing_clearance,
-                                                       duration, heel, toe, p.tractor_mass, p.tractor_alpha,
-                                                       **approach)
+                                                       self._swing_time_left(k), heel, toe, p.tractor_mass,
+                                                       p.tractor_alpha, **approach)
         self.tractor = VirtualTractor(path, p.tractor_mass, p.tractor_alpha, yaw_takeoff=float(yaw_foot),
                                       yaw_landing=float(yaw_end))
         self.tractor.start()

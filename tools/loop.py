@@ -95,19 +95,15 @@ class Setup:
 
 
 def walk_params(sc: Scenario, profile: Profile, sole) -> WalkParams:
+    """The walker's parameters: the profile's gait settings (every field WalkParams shares by name; `reach` is
+    its max_step_length), the scenario's walk, the robot's sole."""
     g = profile.gait
-    clearance = sc.walk.swing_clearance if sc.walk.swing_clearance is not None else g.swing_clearance
-    return WalkParams(dt=sc.dt, step_duration=sc.walk.step_duration, swing_clearance=clearance,
-                      tractor_mass=sc.walk.tractor_mass, tractor_alpha=sc.walk.tractor_alpha, sole=sole,
-                      landing_by_contact=g.landing_by_contact, min_swing_duration=g.min_swing_duration,
-                      modify_landing=g.modify_landing, max_step_length=g.reach, touchdown_depth=g.touchdown_depth,
-                      swing_approach_height=g.swing_approach_height, swing_approach_factor=g.swing_approach_factor,
-                      swing_tow_clearance=g.swing_tow_clearance,
-                      first_step_extra=g.first_step_extra, cp_offset=g.cp_offset, touchdown_lead=g.touchdown_lead,
-                      touchdown_lead_predicted=g.touchdown_lead_predicted,
-                      modify_landing_deadband=g.modify_landing_deadband,
-                      modify_landing_min_time=g.modify_landing_min_time, modify_landing_rate=g.modify_landing_rate,
-                      modify_landing_tread_margin=g.modify_landing_tread_margin)
+    shared = {f.name for f in dataclasses.fields(WalkParams)}
+    settings = {f.name: getattr(g, f.name) for f in dataclasses.fields(g) if f.name in shared}
+    if sc.walk.swing_clearance is not None:
+        settings["swing_clearance"] = sc.walk.swing_clearance
+    return WalkParams(**settings, dt=sc.dt, step_duration=sc.walk.step_duration, tractor_mass=sc.walk.tractor_mass,
+                      tractor_alpha=sc.walk.tractor_alpha, sole=sole, max_step_length=g.reach)
 
 
 def make_planner(name: str, sc: Scenario, params: WalkParams, zeta: float, start_feet: dict, horizon_ticks: int):

@@ -50,7 +50,7 @@ def summarise(r: RunResult) -> dict:
     # the law's own target (the landing point, or the periodic-gait capture point) vs the capture point at touchdown
     landing_events = [e for e in w.events if e.kind is EventKind.LANDING]
     cp_target = [e.data["cp_target_error"] for e in landing_events]
-    # and at the end of the law's horizon (the scheduled landing tick), for the steps still in the air then
+    # and at the end of the law's horizon (the scheduled landing tick; after the touchdown when it came first)
     cp_scheduled = [e.data["cp_target_error_scheduled"] for e in landing_events
                     if e.data["cp_target_error_scheduled"] is not None]
     for landing, err in zip(landings, cp_target):
