@@ -287,7 +287,8 @@ class Walker:
         zmp, com_acc = self.planner.desired(ctx)
         outside = region.signed_distance(zmp)
         if outside > 0.0 and self.planner.extends:
-            zmp, com_acc, region, outside = self._extend(k, ctx, zmp, com_acc, region, outside)
+            zmp, com_acc, region, outside = self._extend(k, ctx, zmp, com_acc, region, outside,
+                                                         float(est.yaw_world_foot[pivot]))
         self.max_zmp_outside_support = max(self.max_zmp_outside_support, outside)
         if outside > 0.0:
             self.saturated_ticks += 1
@@ -321,15 +322,16 @@ class Walker:
         x, y = float(step.p_world[0]), float(step.p_world[1])  # plain floats: same arithmetic, ~3x cheaper
         nx, ny = float(self.steps[following].p_world[0]), float(self.steps[following].p_world[1])
         growth = math.exp(zeta * self.params.step_duration)
-        heading = 0.5 * (step.yaw + self.steps[following].yaw)  # the walk's direction over the two steps
+        heading = _mid_heading(step.yaw, self.steps[following].yaw)  # the walk's direction over the two steps
         if heading == 0.0:
             return np.array([x + (nx - x) / (growth - 1.0), y + (ny - y) / (growth + 1.0)])
         rot = rotation_2d(heading)
         rel = rot.T @ np.array([nx - x, ny - y])  # forward / lateral in the walk's direction
         return np.array([x, y]) + rot @ np.array([rel[0] / (growth - 1.0), rel[1] / (growth + 1.0)])
 
-    def _extend(self, k, ctx, zmp, com_acc, region, outside):
-        """Sec. II-C: lengthen the remaining time until the desired ZMP lies inside the region."""
+    def _extend(self, k, ctx, zmp, com_acc, region, outside, yaw_pivot: float):
+        """Sec. II-C: lengthen the remaining time until the desired ZMP lies inside the region (else modify the
+        landing; yaw_pivot [rad]: the pivot foot's heading)."""
         p = self.params
         T = ctx.remaining_ticks * p.dt
         max_ext = p.max_extension - (self._landing_tick - self._step_start_tick) * p.dt + p.step_duration
@@ -342,7 +344,7 @@ class Walker:
                 self.record_event(k, EventKind.EXTENSION_FAILED, outside=outside)
                 self._extension_failed_reported = True
             if self.planner.extends and self._may_modify(ctx, outside):
-                return self._modify_landing(k, ctx, zmp, com_acc, region, outside)
+                return self._modify_landing(k, ctx, zmp, com_acc, region, outside, yaw_pivot)
             return zmp, com_acc, region, outside
         ticks = max(int(math.ceil(T_new / p.dt - 1e-9)), ctx.remaining_ticks)
         self._landing_tick = k + ticks + self._lead_ticks
@@ -360,7 +362,7 @@ class Walker:
         return (p.modify_landing and outside > p.modify_landing_deadband
                 and ctx.remaining_ticks * p.dt >= p.modify_landing_min_time)
 
-    def _modify_landing(self, k, ctx, zmp, com_acc, region, outside):
+    def _modify_landing(self, k, ctx, zmp, com_acc, region, outside, yaw_pivot: float):
         """Move the landing point so that the law's ZMP becomes the support point nearest its demand."""
         p = self.params
         step = self.current_step
@@ -380,7 +382,8 @@ class Walker:
             limit, dist = p.modify_landing_rate * p.dt, float(np.linalg.norm(move))
             if dist > limit:
                 target = old + move * (limit / dist)
-        target = landing.reachable_landing(target, ctx.p_pivot, step.side, p.sole, p.max_step_length)
+        target = landing.reachable_landing(target, ctx.p_pivot, step.side, p.sole, p.max_step_length,
+                                           yaw_pivot=yaw_pivot)
         if self.ground is not None and hasattr(self.ground, "tread_bounds"):
             target[0] = landing.on_tread(target[0], float(step.p_world[0]), self.ground, p.sole,
                                          p.modify_landing_tread_margin)
@@ -406,7 +409,7 @@ class Walker:
         if not self.params.cp_offset or following >= len(self.steps):
             return np.asarray(cp_target, dtype=float).copy()
         growth = math.exp(zeta * self.params.step_duration)
-        rot = rotation_2d(0.5 * (step.yaw + self.steps[following].yaw))
+        rot = rotation_2d(_mid_heading(step.yaw, self.steps[following].yaw))
         M = rot @ np.diag([1.0 / (growth - 1.0), 1.0 / (growth + 1.0)]) @ rot.T
         x_next = np.asarray(self.steps[following].p_world, dtype=float)[:2]
         return np.linalg.solve(np.eye(2) - M, np.asarray(cp_target, dtype=float) - M @ x_next)
@@ -445,3 +448,8 @@ class Walker:
         self.tractor.start()
         self._retarget_swing = False
         return path
+
+
+def _mid_heading(yaw_a: float, yaw_b: float) -> float:
+    """[rad] the heading midway between yaw_a and yaw_b the short way round (3.1 and -3.1 give pi, not 0)."""
+    return yaw_a + 0.5 * wrap_angle(yaw_b - yaw_a)

@@ -28,25 +28,30 @@ def landing_for_zmp(cp, zeta: float, remaining_ticks: int, dt: float, p_pivot, z
 
 
 def reachable_landing(p_landing, p_pivot, side: Side, sole: SoleShape, max_step_length: float,
-                      lateral_gap: float = 0.02) -> np.ndarray:
+                      lateral_gap: float = 0.02, yaw_pivot: float = 0.0) -> np.ndarray:
     """Limit a landing point (x-y) [m] to a disc of `max_step_length` [m] about the pivot and to the stepping
-    foot's own side, its sole at least `lateral_gap` [m] clear of the pivot sole (the legs must not cross)."""
-    p = np.asarray(p_landing, dtype=float).copy()
+    foot's own side, its sole at least `lateral_gap` [m] clear of the pivot sole (the legs must not cross).
+    "Side" is lateral in the pivot foot's frame, heading yaw_pivot [rad]: walking the other way round (yaw pi)
+    the left foot's side is world -y."""
     pivot = np.asarray(p_pivot, dtype=float)
+    c, s = math.cos(yaw_pivot), math.sin(yaw_pivot)
+    wx, wy = float(p_landing[0]) - float(pivot[0]), float(p_landing[1]) - float(pivot[1])
+    fx, fy = c * wx + s * wy, -s * wx + c * wy  # the demand in the pivot foot's frame
     min_offset = sole.width + lateral_gap
-    offset = side.lateral_sign * (p[1] - pivot[1])
-    if offset < min_offset:
-        p[1] = pivot[1] + side.lateral_sign * min_offset
-    delta = p - pivot
-    dist = float(np.linalg.norm(delta))
+    dist = math.hypot(fx, fy)
+    if side.lateral_sign * fy >= min_offset and dist <= max_step_length:
+        return np.array(p_landing, dtype=float)[:2]  # within both limits: exactly where it was
+    if side.lateral_sign * fy < min_offset:
+        fy = side.lateral_sign * min_offset
+    dist = math.hypot(fx, fy)
     if dist > max_step_length:
-        delta = delta * (max_step_length / dist)
-        if side.lateral_sign * delta[1] < min_offset:  # the disc clamp must not undo the lateral clearance
+        fx, fy = fx * (max_step_length / dist), fy * (max_step_length / dist)
+        if side.lateral_sign * fy < min_offset:  # the disc clamp must not undo the lateral clearance
             lateral = min(min_offset, max_step_length)
-            forward = math.copysign(math.sqrt(max_step_length ** 2 - lateral ** 2), delta[0])
-            delta = np.array([forward, side.lateral_sign * lateral])
-        p = pivot + delta
-    return p
+            fx, fy = math.copysign(math.sqrt(max_step_length ** 2 - lateral ** 2), fx), side.lateral_sign * lateral
+    if yaw_pivot == 0.0:  # exactly the world frame: no rounding from the rotation
+        return np.array([pivot[0] + fx, pivot[1] + fy])
+    return np.array([pivot[0] + c * fx - s * fy, pivot[1] + s * fx + c * fy])
 
 
 def on_tread(x_landing: float, x_planned: float, ground, sole: SoleShape, margin: float) -> float:

@@ -94,3 +94,27 @@ def test_the_lateral_clearance_survives_the_reach_limit():
     assert np.linalg.norm(p - pivot) <= G1_REACH * (1.0 + 1e-12)
     assert _lateral_offset(p, pivot, Side.LEFT) >= G1_SOLE.width + 0.02 - 1e-12
     np.testing.assert_allclose(p, [0.3 + np.sqrt(0.35 ** 2 - 0.08 ** 2), -0.1185 + 0.08], atol=1e-15)
+
+
+@settings(max_examples=300, deadline=None)
+@given(demand=xy(-1.0, 1.0), pivot=xy(-0.2, 0.2), side=st.sampled_from(list(Side)),
+       reach=st.floats(0.2, 1.0), gap=st.floats(0.0, 0.05), yaw=st.floats(-math.pi, math.pi))
+def test_the_feet_own_side_is_taken_in_the_pivot_feet_frame(demand, pivot, side, reach, gap, yaw):
+    """Turned by yaw, the same demand gives the same landing turned by yaw: walking the other way round the
+    left foot's side is world -y (world-frame clamping crossed the legs at yaw pi)."""
+    R = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
+    p0 = ld.reachable_landing(demand, pivot, side, G1_SOLE, reach, gap)
+    p = ld.reachable_landing(pivot + R @ (demand - pivot), pivot, side, G1_SOLE, reach, gap, yaw_pivot=yaw)
+    np.testing.assert_allclose(p, pivot + R @ (p0 - pivot), atol=1e-12)
+    lateral = side.lateral_sign * float(np.array([-math.sin(yaw), math.cos(yaw)]) @ (p - pivot))
+    assert lateral > 0.0
+
+
+def test_walking_the_other_way_round_a_right_landing_stays_on_world_plus_y():
+    """TALOS walking toward -x (yaw pi), a landing demand a few mm inward is kept on the right foot's side, not
+    thrown 0.3 m across the left foot (measured before: (-0.511, 0.085) -> (-0.512, -0.234))."""
+    pivot = np.array([-0.361, -0.085])
+    p = ld.reachable_landing(np.array([-0.512, 0.080]), pivot, Side.RIGHT, G1_SOLE, 0.45, yaw_pivot=math.pi)
+    np.testing.assert_allclose(p, [-0.512, 0.080], atol=1e-12)
+    p = ld.reachable_landing(np.array([-0.512, -0.070]), pivot, Side.RIGHT, G1_SOLE, 0.45, yaw_pivot=math.pi)
+    np.testing.assert_allclose(p, [-0.512, -0.085 + 0.06 + 0.02], atol=1e-12)
