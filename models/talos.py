@@ -46,5 +46,5 @@ PROFILE = RobotProfile(
     ),
     wbc=WbcParams(fixed_joints=r"^(arm|gripper|head)_", ankle_joints=r"^leg_{side}_[56]_joint",
                   zmp_compensation_hold=0.0, zmp_compensation_reset=False, com_height_lead_down=True,
-                  com_height_lead_up=1.0, com_height_max_acceleration=2.0),
+                  com_height_lead_up=1.0, com_height_max_acceleration=2.0, zmp_compensation_measured=1.0),
 )

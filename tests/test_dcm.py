@@ -156,9 +156,9 @@ def test_dcm_with_online_allocation_is_refused(capsys, scenarios_dir):
 
 # ---- slow suite: full body --------------------------------------------------------------------------------
 @pytest.mark.slow
-@pytest.mark.parametrize("name,ss_mean", [("talos_flat", 0.0058), ("g1_flat", 0.0064)])
+@pytest.mark.parametrize("name,ss_mean", [("talos_flat", 0.0021), ("g1_flat", 0.0064)])
 def test_full_body_ten_step_walk_with_dcm(name, ss_mean, scenarios_dir):
-    """Measured single-support |desired ZMP - COP| means: TALOS 5.8 mm, G1 6.4 mm (foot-guided 7.3, 6.6)."""
+    """Measured single-support |desired ZMP - COP| means: TALOS 2.1 mm, G1 6.4 mm (foot-guided 3.4, 5.3)."""
     r = run_scenario(load(scenarios_dir / f"{name}.toml"), "dcm")
     assert r.completed, r.fall_reason
     assert len(r.walker.landings) == 10
@@ -167,12 +167,12 @@ def test_full_body_ten_step_walk_with_dcm(name, ss_mean, scenarios_dir):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("planner,force,survives", [("dcm", 110.0, True), ("dcm", 115.0, False),
-                                                    ("foot_guided", 185.0, True), ("foot_guided", 190.0, False)])
+@pytest.mark.parametrize("planner,force,survives", [("dcm", 165.0, True), ("dcm", 170.0, False),
+                                                    ("foot_guided", 265.0, True), ("foot_guided", 270.0, False)])
 def test_talos_lateral_push_dcm_vs_foot_guided(planner, force, survives, tmp_path, scenarios_dir):
     """0.1 s on the base at mid single support (t = 1.75 s), toward the pivot's outside: DCM tracking survives
-    110 N and falls at 115 N, the foot-guided law (landing-point modification) survives 185 N and falls at 190 N
-    (measured: 1.7x)."""
+    165 N and falls at 170 N, the foot-guided law (landing-point modification) survives 265 N and falls at 270 N
+    (measured: 1.6x; 110 / 185 N with the multibody ZMP compensation on the reference's own COP)."""
     text = (scenarios_dir / "talos_flat.toml").read_text()
     path = tmp_path / "talos_push.toml"
     path.write_text(text + f'\n[[disturbances]]\nkind = "push"\nstart = 1.75\nduration = 0.1\n'

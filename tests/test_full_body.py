@@ -70,8 +70,8 @@ def talos_smoke(tmp_path_factory, scenarios_dir):
 def test_talos_walks_four_steps(talos_smoke):
     code, out, summary = talos_smoke
     assert code == 0
-    # measured: landings <= 3.3e-5 m off, single-support ZMP tracking mean 6.8 mm
-    _check_walk(summary, landing_tolerance=1e-4, zmp_mean=0.01)
+    # measured: landings <= 5.5e-5 m off, single-support ZMP tracking mean 2.8 mm
+    _check_walk(summary, landing_tolerance=1e-4, zmp_mean=0.004)
     assert set(summary["tick_us"]) == set(STAGES) | {"ik", "feedforward"}
     assert summary["settle_time"] > 0
     for phase in ("single_support", "double_support"):
@@ -137,7 +137,7 @@ def flat_walks(scenarios_dir):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name,zmp_mean", [("talos_flat", 0.01), ("g1_flat", 0.01)])
+@pytest.mark.parametrize("name,zmp_mean", [("talos_flat", 0.0045), ("g1_flat", 0.0065)])  # measured 3.4, 5.3 mm
 def test_ten_step_flat_walk(name, zmp_mean, flat_walks):
     # measured: landings <= 3.3e-5 m (TALOS), 5.1e-5 m (G1) off (issue 3 asks 1.5 cm); ZMP mean 7.3 / 6.6 mm
     _check_walk(flat_walks(name), landing_tolerance=2e-4, zmp_mean=zmp_mean)
@@ -211,6 +211,20 @@ def test_random_walkways_that_fell_before(scenarios_dir, tmp_path, robot, seed):
     assert summary["at_rest"]
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("step_length,goal", [(0.25, [2.0, 0.0]), (0.15, [0.0, 0.5]), (0.3, [1.2, 0.6])])
+def test_talos_walks_fast_steps(tmp_path, step_length, goal):
+    """T 0.6 s, the shortest of the issue's family: with the multibody ZMP compensation on the reference's own
+    COP these fell (15 of 16 goal walks of the flat family at T 0.6 s); on the measured COP they walk."""
+    path = tmp_path / "fast.toml"
+    path.write_text(f'name = "fast"\nrobot = "talos"\n[walk]\nstep_duration = 0.6\nstep_length = {step_length}\n'
+                    f'goal = {goal}\n')
+    r = run_scenario(load(path))
+    assert r.completed, r.fall_reason
+    assert r.plant.mj.edge_contacts == 0
+    assert max(l.error for l in r.walker.landings) < 0.005
+
+
 def test_same_scenario_same_result(scenarios_dir):
     sc = load(scenarios_dir / "talos_smoke.toml")
     a, b = (run_scenario(sc, duration=1.0) for _ in range(2))
@@ -221,10 +235,10 @@ def test_same_scenario_same_result(scenarios_dir):
 
 def test_talos_reports_the_capture_point_error_at_touchdown_and_at_the_law_horizon(talos_smoke):
     """The law's own target against the capture point at touchdown and at the end of the law's horizon (the
-    touchdown predicted from the towed foot at lift-off): measured 2.7 / 1.4 mm max, touchdowns at 0.23 m/s (with
+    touchdown predicted from the towed foot at lift-off): measured 1.9 / 1.0 mm max, touchdowns at 0.23 m/s (with
     the plain arc-length tractor and a fixed 10 ms lead: 9.3 / 7.0 mm, 0.39 m/s)."""
     summary = talos_smoke[2]
     at_touchdown, at_horizon = summary["cp_target_error"], summary["cp_target_error_scheduled"]
-    assert 0.0 < at_horizon["max"] < 0.002 and 0.0 < at_touchdown["max"] < 0.004
+    assert 0.0 < at_horizon["max"] < 0.0015 and 0.0 < at_touchdown["max"] < 0.003
     assert len([l for l in summary["landings"] if "cp_target_error" in l]) == summary["steps_landed"]
     assert 0.15 < summary["touchdown_speed"]["max"] < 0.3

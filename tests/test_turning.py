@@ -294,3 +294,25 @@ def test_full_body_turning_scenes(scenarios_dir, tmp_path, name, n_steps):
     assert summary["zmp_tracking"]["single_support"]["mean"] < 0.015
     assert summary["edge_contacts"] == 0
     assert (tmp_path / "loci.png").exists() and (tmp_path / "recording.rrd").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot,step_duration,goal", [("talos", 0.8, [-0.6, 0.0]), ("g1", 0.9, [-0.5, 0.0])])
+def test_a_goal_behind_is_walked_turned_round_without_crossing_the_legs(tmp_path, robot, step_duration, goal):
+    """Turned round (yaw pi), a landing the law moves stays on the stepping foot's own side in the pivot foot's
+    frame: clamped in world y, a few-mm inward demand threw the right landing 0.3 m across the left foot and both
+    walks fell (TALOS at step 8, the G1 at step 7)."""
+    from tools.scenario import load
+
+    path = tmp_path / "behind.toml"
+    path.write_text(f'name = "behind"\nrobot = "{robot}"\n[walk]\nstep_duration = {step_duration}\n'
+                    f'step_length = 0.15\ngoal = {goal}\n')
+    r = run_scenario(load(path))
+    assert r.completed, r.fall_reason
+    assert abs(wrap_angle(r.walker.landings[-1].planned_yaw)) < 1e-6  # turned back to the first heading
+    for landing, before in zip(r.walker.landings[1:], r.walker.landings):
+        # each landing on its own side of the foot that landed before it (the pivot), in the pivot's frame
+        yaw = before.actual_yaw
+        lateral = -math.sin(yaw) * (landing.actual[0] - before.actual[0]) + \
+            math.cos(yaw) * (landing.actual[1] - before.actual[1])
+        assert landing.foot.lateral_sign * lateral > 0.05, (landing, lateral)
