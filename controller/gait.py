@@ -376,6 +376,8 @@ class Walker:
             aim = edge
         cp_target = landing.landing_for_zmp(ctx.cp, ctx.zeta, ctx.remaining_ticks, p.dt, ctx.p_pivot, aim)
         target = self._landing_for_cp_target(step, cp_target, ctx.zeta)
+        if not (math.isfinite(float(target[0])) and math.isfinite(float(target[1]))):
+            return zmp, com_acc, region, outside  # e^(zeta dt N) overflows as the COM drops onto the sole: no aim
         old = np.asarray(step.p_world, dtype=float)[:2]
         if math.isfinite(p.modify_landing_rate):
             move = target - old
