@@ -150,8 +150,8 @@ def test_shipped_sweeps_are_valid():
     assert counts == {"g1_lateral_push": 18, "point_mass_push_samples": 40, "talos_forward_push": 18,
                       "talos_lateral_push": 18, "talos_step_length": 16, "talos_step_timing": 20,
                       "talos_random_terrain": 100, "g1_random_terrain": 100, "talos_mismatch": 30,
-                      "talos_flat_family": 80, "g1_flat_family": 64,
-                      "g1_mismatch": 30, **impulses}
+                      "talos_flat_family": 80, "g1_flat_family": 64, "talos_double_support_impulse": 24,
+                      "g1_double_support_impulse": 24, "g1_mismatch": 30, **impulses}
 
 
 # ---- paths and expansion -------------------------------------------------------------------------------
