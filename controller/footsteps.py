@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.support import Side, SoleShape, rotation_2d, sole_x_extent
-from controller.types import Footstep, wrap_angle
+from controller.types import Footstep, mid_angle, wrap_angle
 
 
 YAW_TRUST = 0.05  # [rad] a measured heading this close to the decided one is planned from the decided one
@@ -109,7 +109,7 @@ class FootstepAllocator:
         """The walk's heading and the legs to walk, from the feet first seen."""
         lim = self.limits
         center = 0.5 * (np.asarray(feet[Side.LEFT], float)[:2] + np.asarray(feet[Side.RIGHT], float)[:2])
-        heading = float(yaws[Side.RIGHT]) + 0.5 * wrap_angle(float(yaws[Side.LEFT]) - float(yaws[Side.RIGHT]))
+        heading = mid_angle(float(yaws[Side.RIGHT]), float(yaws[Side.LEFT]))
         final = heading if self.goal_yaw is None else float(self.goal_yaw)
         to_goal = self.goal - center
         bearing = math.atan2(to_goal[1], to_goal[0])

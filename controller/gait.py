@@ -26,7 +26,7 @@ from controller.planners import FootGuidedPlanner, StepContext
 from controller.support import Side, SupportRegion, rotation_2d, sole_x_envelope
 from controller.tractor import VirtualTractor, clear_swing_path, predicted_touchdown, swing_path
 from controller.types import (Command, ControllerError, Estimate, Event, EventKind, Footstep, Landing, Phase,
-                              WalkParams, wrap_angle)
+                              WalkParams, mid_angle, wrap_angle)
 
 TOUCHDOWN_MIN_PROGRESS = 0.5  # share of the swing path's length before which a swing-foot contact is not a touchdown
 TOUCHDOWN_GRACE = 0.2  # [s] a swing foot still in the air this long after T is put down where it is
@@ -322,7 +322,7 @@ class Walker:
         x, y = float(step.p_world[0]), float(step.p_world[1])  # plain floats: same arithmetic, ~3x cheaper
         nx, ny = float(self.steps[following].p_world[0]), float(self.steps[following].p_world[1])
         growth = math.exp(zeta * self.params.step_duration)
-        heading = _mid_heading(step.yaw, self.steps[following].yaw)  # the walk's direction over the two steps
+        heading = mid_angle(step.yaw, self.steps[following].yaw)  # the walk's direction over the two steps
         if heading == 0.0:
             return np.array([x + (nx - x) / (growth - 1.0), y + (ny - y) / (growth + 1.0)])
         rot = rotation_2d(heading)
@@ -411,7 +411,7 @@ class Walker:
         if not self.params.cp_offset or following >= len(self.steps):
             return np.asarray(cp_target, dtype=float).copy()
         growth = math.exp(zeta * self.params.step_duration)
-        rot = rotation_2d(_mid_heading(step.yaw, self.steps[following].yaw))
+        rot = rotation_2d(mid_angle(step.yaw, self.steps[following].yaw))
         M = rot @ np.diag([1.0 / (growth - 1.0), 1.0 / (growth + 1.0)]) @ rot.T
         x_next = np.asarray(self.steps[following].p_world, dtype=float)[:2]
         return np.linalg.solve(np.eye(2) - M, np.asarray(cp_target, dtype=float) - M @ x_next)
@@ -451,7 +451,3 @@ class Walker:
         self._retarget_swing = False
         return path
 
-
-def _mid_heading(yaw_a: float, yaw_b: float) -> float:
-    """[rad] the heading midway between yaw_a and yaw_b the short way round (3.1 and -3.1 give pi, not 0)."""
-    return yaw_a + 0.5 * wrap_angle(yaw_b - yaw_a)

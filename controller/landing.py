@@ -49,8 +49,6 @@ def reachable_landing(p_landing, p_pivot, side: Side, sole: SoleShape, max_step_
         if side.lateral_sign * fy < min_offset:  # the disc clamp must not undo the lateral clearance
             lateral = min(min_offset, max_step_length)
             fx, fy = math.copysign(math.sqrt(max_step_length ** 2 - lateral ** 2), fx), side.lateral_sign * lateral
-    if yaw_pivot == 0.0:  # exactly the world frame: no rounding from the rotation
-        return np.array([pivot[0] + fx, pivot[1] + fy])
     return np.array([pivot[0] + c * fx - s * fy, pivot[1] + s * fx + c * fy])
 
 

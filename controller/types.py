@@ -42,6 +42,11 @@ def wrap_angle(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def mid_angle(a: float, b: float) -> float:
+    """[rad] the heading midway from a to b the short way round (3.1 and -3.1 give pi, not 0)."""
+    return a + 0.5 * wrap_angle(b - a)
+
+
 @dataclass(frozen=True)
 class Footstep:
     """A planned landing: which foot, where its nominal point lands (world) [m], and its heading."""

@@ -33,7 +33,7 @@ import pinocchio as pin
 
 from controller.feedforward import FeedForward, InverseDynamicsFeedForward
 from controller.support import Side
-from controller.types import Command, Estimate, Phase, WbcParams
+from controller.types import Command, Estimate, Phase, WbcParams, mid_angle
 
 
 
@@ -272,7 +272,7 @@ class WholeBodyController:
         """[rad] the trunk's heading: midway between the feet targets' headings (the short way round)."""
         yl = math.atan2(self.foot_target[Side.LEFT][1, 0], self.foot_target[Side.LEFT][0, 0])
         yr = math.atan2(self.foot_target[Side.RIGHT][1, 0], self.foot_target[Side.RIGHT][0, 0])
-        return yr + 0.5 * ((yl - yr + math.pi) % (2.0 * math.pi) - math.pi)
+        return mid_angle(yr, yl)
 
     def _set_gains(self) -> None:
         """Scale the stiffness of the ankles of the feet on the ground (stance-ankle compliance; damping kept)."""

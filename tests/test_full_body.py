@@ -17,7 +17,7 @@ from rerun.chunk import RrdReader
 
 from tools.cli import main
 from tools.loop import STAGES, run_scenario
-from tools.scenario import load
+from tools.scenario import load, parse
 
 PUSHED_STEP = 2  # the right foot swinging, the left one supporting
 
@@ -217,10 +217,8 @@ def test_talos_walks_fast_steps(tmp_path, step_length, goal):
     """T 0.6 s, the shortest of the issue's family: with the multibody ZMP compensation on the reference's own
     COP these fell (15 of 16 goal walks of the flat family at T 0.6 s); on the measured COP they walk. Their
     landings are up to 25 mm off their targets."""
-    path = tmp_path / "fast.toml"
-    path.write_text(f'name = "fast"\nrobot = "talos"\n[walk]\nstep_duration = 0.6\nstep_length = {step_length}\n'
-                    f'goal = {goal}\n')
-    r = run_scenario(load(path))
+    walk = {"step_duration": 0.6, "step_length": step_length, "goal": goal}
+    r = run_scenario(parse({"name": "fast", "robot": "talos", "walk": walk}, tmp_path / "fast.toml"))
     assert r.completed, r.fall_reason
     assert r.plant.mj.edge_contacts == 0
     assert max(l.error for l in r.walker.landings) < 0.03  # measured 6.0 / 0.2 / 25.0 mm

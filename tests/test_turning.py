@@ -302,12 +302,8 @@ def test_a_goal_behind_is_walked_turned_round_without_crossing_the_legs(tmp_path
     """Turned round (yaw pi), a landing the law moves stays on the stepping foot's own side in the pivot foot's
     frame: clamped in world y, a few-mm inward demand threw the right landing 0.3 m across the left foot and both
     walks fell (TALOS at step 8, the G1 at step 7)."""
-    from tools.scenario import load
-
-    path = tmp_path / "behind.toml"
-    path.write_text(f'name = "behind"\nrobot = "{robot}"\n[walk]\nstep_duration = {step_duration}\n'
-                    f'step_length = 0.15\ngoal = {goal}\n')
-    r = run_scenario(load(path))
+    walk = {"step_duration": step_duration, "step_length": 0.15, "goal": goal}
+    r = run_scenario(parse({"name": "behind", "robot": robot, "walk": walk}, tmp_path / "behind.toml"))
     assert r.completed, r.fall_reason
     assert abs(wrap_angle(r.walker.landings[-1].planned_yaw)) < 1e-6  # turned back to the first heading
     for landing, before in zip(r.walker.landings[1:], r.walker.landings):
