@@ -2,14 +2,16 @@
 II-C, III), in the manner of lipm_walking_controller's states.
 
     DOUBLE_SUPPORT  enter: decide the step (online allocation)   run: the planner's desired ZMP travels into the
-                    pivot sole; once it is inside, the swing foot lifts off (t + T_L) -> SINGLE_SUPPORT
+                    pivot sole; once it is inside (and, with `lift_off_wait`, the leaving foot is measured
+                    unloaded), the swing foot lifts off (t + T_L) -> SINGLE_SUPPORT
     SINGLE_SUPPORT  enter: a tractor on a new swing path          run: the law over the pivot sole, the tractor
                     tows the foot; touchdown (or T, on a plant without contact sensing) -> leave: record the
                     landing -> DOUBLE_SUPPORT, or SETTLE when the plan is done
     SETTLE          run: the capture point to the middle of both soles, the robot to rest
 
 A step lands at T, counted in ticks; a duration extension (sec. II-C) moves T later, a landing-point
-modification moves the landing point. Plant-agnostic: it reads an `Estimate` and returns a `Command` each
+modification moves the landing point, and step timing (`shorten_steps`) moves T earlier when that point would be
+beyond the leg's reach. The law's support polygons are the soles shrunk by `zmp_margin`. Plant-agnostic: it reads an `Estimate` and returns a `Command` each
 tick; it never integrates the plant.
 """
 
@@ -23,7 +25,7 @@ import numpy as np
 from controller import foot_guided, landing
 from controller.footsteps import FootstepError
 from controller.planners import FootGuidedPlanner, StepContext
-from controller.support import Side, SupportRegion, rotation_2d, sole_x_envelope
+from controller.support import Side, SoleShape, SupportRegion, rotation_2d, sole_x_envelope
 from controller.tractor import VirtualTractor, clear_swing_path, predicted_touchdown, swing_path
 from controller.types import (Command, ControllerError, Estimate, Event, EventKind, Footstep, Landing, Phase,
                               WalkParams, mid_angle, wrap_angle)
@@ -31,6 +33,7 @@ from controller.types import (Command, ControllerError, Estimate, Event, EventKi
 TOUCHDOWN_MIN_PROGRESS = 0.5  # share of the swing path's length before which a swing-foot contact is not a touchdown
 TOUCHDOWN_GRACE = 0.2  # [s] a swing foot still in the air this long after T is put down where it is
 MODIFIED_ZMP_MARGIN = 0.003  # [m] a modified landing aims the ZMP this far inside the support edge
+REACH_TOLERANCE = 0.005  # [m] a landing demand farther than the reach by more than this is beyond it (step timing)
 
 
 class Walker:
@@ -43,6 +46,12 @@ class Walker:
         self.steps = list(steps)
         self.allocator = allocator
         self.params = params
+        m = params.zmp_margin  # the law's soles: the real ones shrunk by the margin on every side
+        if not 0.0 <= m < 0.5 * min(params.sole.length, params.sole.width):
+            raise ValueError(f"zmp_margin must be in [0, half the sole's width) (got {m!r} for a "
+                             f"{params.sole.length} x {params.sole.width} m sole)")
+        self._law_sole = SoleShape(params.sole.length - 2.0 * m, params.sole.width - 2.0 * m,
+                                   params.sole.heel_to_point - m)
         self.planner = planner if planner is not None else FootGuidedPlanner()
         self.ground = ground
         self.gravity = gravity
@@ -91,8 +100,10 @@ class Walker:
     def current_step(self) -> Footstep | None:
         return None if self.done else self.steps[self.step_index]
 
-    def support_region(self, est: Estimate, single_side: Side | None) -> SupportRegion:
-        sole, yaw = self.params.sole, est.yaw_world_foot
+    def support_region(self, est: Estimate, single_side: Side | None, sole: SoleShape | None = None
+                       ) -> SupportRegion:
+        """The convex hull of the measured soles (of one side only, or both); `sole` in place of the real one."""
+        sole, yaw = sole if sole is not None else self.params.sole, est.yaw_world_foot
         if single_side is not None:
             return SupportRegion.of_soles(sole, [est.p_world_foot[single_side]], [yaw[single_side]])
         return SupportRegion.of_soles(sole, [est.p_world_foot[Side.LEFT], est.p_world_foot[Side.RIGHT]],
@@ -151,7 +162,7 @@ class Walker:
         p = self.params
         t_law = time.perf_counter_ns()
         ctx, zmp, com_acc, region, pivot_sole = self._law(k, est, both_feet=True)
-        if pivot_sole.contains(zmp) and self.planner.may_lift_off(ctx, pivot_sole):
+        if pivot_sole.contains(zmp) and self.planner.may_lift_off(ctx, pivot_sole) and self._unloaded(k, est):
             self._switch(k, est, Phase.SINGLE_SUPPORT)
             region = pivot_sole
         elif self._landing_tick - k <= self._ticks(p.min_swing_duration):
@@ -170,6 +181,15 @@ class Walker:
             command.swing_a_ref = np.zeros(3)
         self.tick_ns["swing"] = time.perf_counter_ns() - t_swing
         return command
+
+    def _unloaded(self, k: int, est: Estimate) -> bool:
+        """The foot about to lift carries no weight any more (its measured contact is off), or `lift_off_wait` [s]
+        is over since the step began: lifted while loaded, the foot takes its share of the weight with it and the
+        pivot's centre of pressure jumps."""
+        wait = self.params.lift_off_wait
+        if wait <= 0.0 or k - self._step_start_tick >= self._ticks(wait):
+            return True
+        return not est.foot_contact[self.current_step.side]
 
     # ---- SINGLE_SUPPORT ---------------------------------------------------------------------------
     def _enter_single_support(self, k: int, est: Estimate) -> None:
@@ -259,7 +279,7 @@ class Walker:
     def _run_settle(self, k: int, est: Estimate) -> Command:
         """Drive the capture point to the middle of both soles and hold it (at rest)."""
         t_law = time.perf_counter_ns()
-        region = self.support_region(est, None)
+        region = self.support_region(est, None, self._law_sole)
         ground_z = 0.5 * (est.p_world_foot[Side.LEFT][2] + est.p_world_foot[Side.RIGHT][2])
         cp, zeta = self._capture_point(est, ground_z)
         # xi' = zeta (xi - zmp) = -rate (xi - goal)  <=>  zmp = xi + rate / zeta (xi - goal)
@@ -282,8 +302,8 @@ class Walker:
         ctx = StepContext(k, self.params.dt, zeta, est.p_world_com[:2], est.v_world_com[:2],
                           None if est.a_world_com is None else est.a_world_com[:2],
                           p_pivot[:2], self._cp_target(step, zeta), remaining)
-        pivot_sole = self.support_region(est, pivot)
-        region = self.support_region(est, None) if both_feet else pivot_sole
+        pivot_sole = self.support_region(est, pivot, self._law_sole)
+        region = self.support_region(est, None, self._law_sole) if both_feet else pivot_sole
         zmp, com_acc = self.planner.desired(ctx)
         outside = region.signed_distance(zmp)
         if outside > 0.0 and self.planner.extends:
@@ -374,10 +394,11 @@ class Walker:
         aim = edge + inward * (MODIFIED_ZMP_MARGIN / norm) if norm > 0.0 else edge
         if not region.contains(aim):
             aim = edge
-        cp_target = landing.landing_for_zmp(ctx.cp, ctx.zeta, ctx.remaining_ticks, p.dt, ctx.p_pivot, aim)
-        target = self._landing_for_cp_target(step, cp_target, ctx.zeta)
+        target = self._landing_for_zmp(step, ctx, ctx.remaining_ticks, aim)
         if not (math.isfinite(float(target[0])) and math.isfinite(float(target[1]))):
             return zmp, com_acc, region, outside  # e^(zeta dt N) overflows as the COM drops onto the sole: no aim
+        if p.shorten_steps and self.phase is Phase.SINGLE_SUPPORT:  # before lift-off the DS keeps the swing time
+            target = self._shorten_step(k, ctx, step, aim, target, yaw_pivot)
         old = np.asarray(step.p_world, dtype=float)[:2]
         if math.isfinite(p.modify_landing_rate):
             move = target - old
@@ -402,6 +423,42 @@ class Walker:
         ctx.p_landing = self._cp_target(new, ctx.zeta)
         zmp, com_acc = self.planner.desired(ctx)
         return zmp, com_acc, region, max(region.signed_distance(zmp), 0.0)
+
+    def _landing_for_zmp(self, step: Footstep, ctx, remaining_ticks: int, aim: np.ndarray) -> np.ndarray:
+        """The landing point [m] (x-y) for which the law, with remaining_ticks left, asks for the ZMP aim [m]."""
+        cp_target = landing.landing_for_zmp(ctx.cp, ctx.zeta, remaining_ticks, self.params.dt, ctx.p_pivot, aim)
+        return self._landing_for_cp_target(step, cp_target, ctx.zeta)
+
+    def _shorten_step(self, k: int, ctx, step: Footstep, aim: np.ndarray, target: np.ndarray,
+                      yaw_pivot: float) -> np.ndarray:
+        """Step timing: if the landing `target` [m] that puts the law's ZMP on `aim` lies beyond the leg's reach
+        (max_step_length from the pivot), land at the latest tick whose such landing is within it (bisection: the
+        demand grows with the time left, as the capture point diverges), or after modify_landing_min_time if
+        none is. Shortens the step (ctx and the walker's landing tick); returns the landing for the new time.
+        A demand across the pivot foot is left to the clamp: there the law needs the time, to bring the capture
+        point back with the ZMP on the sole edge."""
+        p = self.params
+
+        def beyond_reach(point: np.ndarray) -> bool:
+            distance = math.hypot(float(point[0] - ctx.p_pivot[0]), float(point[1] - ctx.p_pivot[1]))
+            return not distance <= p.max_step_length + REACH_TOLERANCE  # NaN: beyond
+
+        shortest, ticks = max(self._ticks(p.modify_landing_min_time), 1), ctx.remaining_ticks
+        if ticks <= shortest or not beyond_reach(target):
+            return target
+        lo, hi = shortest, ticks  # the answer: the largest n in [lo, hi) within reach (lo if none is)
+        if not beyond_reach(self._landing_for_zmp(step, ctx, lo, aim)):
+            while hi - lo > 1:
+                mid = (lo + hi) // 2
+                if beyond_reach(self._landing_for_zmp(step, ctx, mid, aim)):
+                    hi = mid
+                else:
+                    lo = mid
+        new_ticks = lo
+        self.record_event(k, EventKind.STEP_SHORTENED, old_remaining=ticks * p.dt, new_remaining=new_ticks * p.dt)
+        ctx.remaining_ticks = new_ticks
+        self._landing_tick = k + new_ticks + self._lead_ticks
+        return self._landing_for_zmp(step, ctx, new_ticks, aim)
 
     def _landing_for_cp_target(self, step: Footstep, cp_target: np.ndarray, zeta: float) -> np.ndarray:
         """The landing point [m] (x-y) whose `_cp_target` is cp_target: its inverse (identity without cp_offset).

@@ -98,6 +98,7 @@ class EventKind(enum.Enum):
     EXTENSION = "extension"  # old_remaining, new_remaining, outside
     EXTENSION_FAILED = "extension_failed"  # outside
     LANDING_MODIFIED = "landing_modified"  # foot, old, new
+    STEP_SHORTENED = "step_shortened"  # old_remaining, new_remaining (the modified landing was out of reach)
     EDGE_CONTACT = "edge_contact"  # geoms
     FALL = "fall"  # reason
     INTERRUPTED = "interrupted"  # signal
@@ -121,6 +122,8 @@ _EVENT_TEXT = {
     EventKind.EXTENSION_FAILED: lambda d: (f"no step duration puts the desired ZMP inside the support "
                                            f"({d['outside'] * 1e3:.1f} mm out)"),
     EventKind.LANDING_MODIFIED: lambda d: f"{d['foot']} landing moved from {_xyz(d['old'][:2])} to {_xyz(d['new'][:2])}",
+    EventKind.STEP_SHORTENED: lambda d: (f"step shortened: {d['old_remaining'] * 1e3:.0f} ms left -> "
+                                         f"{d['new_remaining'] * 1e3:.0f} ms (the landing it needed was out of reach)"),
     EventKind.EDGE_CONTACT: lambda d: f"edge contact: {', '.join(d['geoms'])}",
     EventKind.FALL: lambda d: f"fell: {d['reason']}",
     EventKind.INTERRUPTED: lambda d: f"interrupted by {d['signal']}",
@@ -176,9 +179,15 @@ class WalkParams:
     tractor_alpha: float = 2.0 / 3.0
     sole: SoleShape = SoleShape(0.09, 0.06, 0.04)
     max_extension: float = 2.0  # [s] the most a step may be lengthened
+    # [m] the law's support polygons are the soles shrunk by this on every side: a position-controlled foot whose
+    # centre of pressure is asked for at its very edge rolls over it
+    zmp_margin: float = 0.0
     settle_rate: float = 3.0  # [1/s] capture-point convergence rate at rest
     landing_by_contact: bool = False  # full body: touchdown (contact) ends the step, not the clock
     min_swing_duration: float = 0.2  # [s] a lift-off later than T - this delays the landing
+    # [s] up to this long after a touchdown, lift-off also waits until the foot that leaves is measured unloaded
+    # (its contact off): the desired ZMP on the pivot sole does not yet mean the weight is there (0: off)
+    lift_off_wait: float = 0.0
     modify_landing: bool = True  # move the landing point when no extension keeps the ZMP inside (pushes)
     max_step_length: float = 1.0  # [m] reach from the pivot foot for a modified landing point
     # Guards of the landing-point modification (defaults: none, the point mass's exact plant needs none). A real
@@ -188,6 +197,10 @@ class WalkParams:
     modify_landing_min_time: float = 0.0  # [s] no modification with less time than this left (too late to re-aim)
     modify_landing_rate: float = math.inf  # [m/s] the most the landing point moves per second
     modify_landing_tread_margin: float = 0.0  # [m] a modified sole stays this far inside its tread's edges
+    # Step timing: when the modified landing is beyond the leg's reach (max_step_length), land sooner, at the
+    # latest time (not under modify_landing_min_time left) whose landing is within it: the capture point diverges
+    # as e^(zeta t), so a quicker step needs a shorter one.
+    shorten_steps: bool = False
     touchdown_depth: float = 0.0  # [m] the swing path ends this far below the landing point: touch down early
     # The swing's final approach, within this height [m] of the landing, counts this many times its length in the
     # tractor's s: crossed that many times slower, for a gentle touchdown (controller.tractor.ArcLengthPath)

@@ -57,6 +57,7 @@ class GaitSettings:
     swing_approach_factor: float = 1.0  # ... is crossed this many times slower in the tractor's s (1: off)
     swing_tow_clearance: bool = False  # raise the swing path until the predicted towed foot clears terrain edges
     min_swing_duration: float = 0.2  # [s] a lift-off later than T minus this delays the landing
+    lift_off_wait: float = 0.0  # [s] at most this long, lift-off also waits for the leaving foot measured unloaded
     first_step_extra: float = 0.0  # [s] added to the first step's T (narrow soles: the CP reaches the pivot late)
     touchdown_lead: float = 0.0  # [s] the law's horizon ends this long before the swing's T (early touchdown)
     touchdown_lead_predicted: bool = False  # instead: from the towed foot predicted at each lift-off
@@ -65,6 +66,8 @@ class GaitSettings:
     modify_landing_min_time: float = 0.0  # [s] not with less time than this left
     modify_landing_rate: float = math.inf  # [m/s] the most the landing point moves per second
     modify_landing_tread_margin: float = 0.0  # [m] a modified sole stays this far inside its tread's edges
+    zmp_margin: float = 0.0  # [m] the law's support polygons are the soles shrunk by this on every side
+    shorten_steps: bool = False  # land sooner when the modified landing is out of reach (step timing)
     cp_offset: bool = False  # aim the law at the periodic-gait capture point toward the next step
     com_filter_rate: float = 0.0  # [1/s] complementary filter of the measured COM (controller.estimator); 0: off
 

@@ -1,3 +1,4 @@
+import math
 import os
 import sys
 from pathlib import Path
@@ -60,13 +61,14 @@ def mid_single_support_tick(result, step: int) -> int:
     return (lift + landing) // 2
 
 
-def max_desired_zmp_outside(result) -> float:
+def max_desired_zmp_outside(result, clip: bool = True) -> float:
     """[m] how far the traced desired ZMP got outside the soles on the ground (the pivot sole in single support,
-    the hull of both otherwise), from the trace's feet and phases, not from the walker's own counter."""
+    the hull of both otherwise), from the trace's feet and phases, not from the walker's own counter; clip=False:
+    the largest signed distance (negative: it stayed that far inside)."""
     from controller.support import Side, SupportRegion
     from controller.types import Phase
 
-    tr, sole, worst = result.trace, result.scenario.sole, 0.0
+    tr, sole, worst = result.trace, result.scenario.sole, 0.0 if clip else -math.inf
     for k in range(tr.n):
         if tr["phase"][k, 0] == Phase.SINGLE_SUPPORT.index:
             feet = [tr.foot(Side.RIGHT if tr["swing"][k, 0] == 0 else Side.LEFT)[k]]

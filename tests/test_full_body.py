@@ -216,12 +216,14 @@ def test_random_walkways_that_fell_before(scenarios_dir, tmp_path, robot, seed):
 def test_talos_walks_fast_steps(tmp_path, step_length, goal):
     """T 0.6 s, the shortest of the issue's family: with the multibody ZMP compensation on the reference's own
     COP these fell (15 of 16 goal walks of the flat family at T 0.6 s); on the measured COP they walk. Their
-    landings are up to 25 mm off their targets."""
+    landings are up to 40 mm off their targets (25 mm before lift-off waited for the leaving foot to unload)."""
     walk = {"step_duration": 0.6, "step_length": step_length, "goal": goal}
     r = run_scenario(parse({"name": "fast", "robot": "talos", "walk": walk}, tmp_path / "fast.toml"))
     assert r.completed, r.fall_reason
-    assert r.plant.mj.edge_contacts == 0
-    assert max(l.error for l in r.walker.landings) < 0.03  # measured 6.0 / 0.2 / 25.0 mm
+    # measured 0 / 0 / 1: one toe or heel box touch on the 0.3 m diagonal walk since lift-off waits for the
+    # leaving foot to unload (0 before)
+    assert r.plant.mj.edge_contacts <= (1 if step_length == 0.3 else 0)
+    assert max(l.error for l in r.walker.landings) < 0.05  # measured 6.6 / 0.2 / 40.4 mm
 
 
 def test_same_scenario_same_result(scenarios_dir):
@@ -234,10 +236,73 @@ def test_same_scenario_same_result(scenarios_dir):
 
 def test_talos_reports_the_capture_point_error_at_touchdown_and_at_the_law_horizon(talos_smoke):
     """The law's own target against the capture point at touchdown and at the end of the law's horizon (the
-    touchdown predicted from the towed foot at lift-off): measured 1.9 / 1.0 mm max, touchdowns at 0.23 m/s (with
+    touchdown predicted from the towed foot at lift-off): measured 2.9 / 1.8 mm max, touchdowns at 0.24 m/s (with
     the plain arc-length tractor and a fixed 10 ms lead: 9.3 / 7.0 mm, 0.39 m/s)."""
     summary = talos_smoke[2]
     at_touchdown, at_horizon = summary["cp_target_error"], summary["cp_target_error_scheduled"]
-    assert 0.0 < at_horizon["max"] < 0.0015 and 0.0 < at_touchdown["max"] < 0.003
+    assert 0.0 < at_horizon["max"] < 0.0025 and 0.0 < at_touchdown["max"] < 0.004
     assert len([l for l in summary["landings"] if "cp_target_error" in l]) == summary["steps_landed"]
     assert 0.15 < summary["touchdown_speed"]["max"] < 0.3
+
+
+def test_talos_lifts_a_foot_only_once_it_carries_no_weight(scenarios_dir):
+    """`lift_off_wait`: after each touchdown the foot that leaves is measured unloaded (its normal force under
+    the contact threshold) on the tick before it lifts, or the wait has run out; lifted while loaded, its share
+    of the weight left with it and the pivot's COP jumped (single-support ZMP p95 12.8 -> 9.4 mm on talos_flat)."""
+    from controller.types import EventKind
+    from models.robots import PROFILES
+    from tools.plants.mujoco_plant import CONTACT_FRACTION
+
+    result = run_scenario(load(scenarios_dir / "talos_smoke.toml"))
+    assert result.completed
+    threshold = CONTACT_FRACTION * result.plant.mj.weight
+    wait_ticks = round(PROFILES["talos"].gait.lift_off_wait / result.trace.dt)
+    events = result.walker.events
+    landings = [e.tick for e in events if e.kind is EventKind.LANDING]
+    lifts = [e for e in events if e.kind is EventKind.LIFT_OFF][1:]  # the first lifts from standing
+    assert len(lifts) == len(landings) - 1 >= 3
+    waited = []
+    for lift, touchdown in zip(lifts, landings):
+        force = result.trace["force_left" if lift.data["foot"] == "left" else "force_right"][lift.tick - 1, 2]
+        assert force < threshold or lift.tick - touchdown >= wait_ticks, (lift.tick, touchdown, force)
+        waited.append(lift.tick - touchdown)
+    assert max(waited) > 0  # measured: 53, 5, 32 ticks after the touchdowns (all under the 100-tick bound)
+
+
+@pytest.mark.slow
+def test_the_g1_asks_for_its_zmp_off_the_sole_edges(scenarios_dir):
+    """`zmp_margin` 0.012 m: in single support the desired ZMP stays at least that far inside the real 6 cm
+    sole, except on the ticks the walker counts as saturated (no extension, modification or timing put it
+    inside); at the edge a position-controlled foot rolls over it."""
+    from controller.support import Side, SupportRegion
+    from controller.types import Phase
+    from models.robots import PROFILES
+
+    result = run_scenario(load(scenarios_dir / "g1_flat.toml"))
+    margin, tr, sole = PROFILES["g1"].gait.zmp_margin, result.trace, result.plant.robot.sole_shape
+    assert margin == 0.012
+    close = 0
+    for k in np.flatnonzero(tr["phase"][:, 0] == Phase.SINGLE_SUPPORT.index):
+        pivot = Side.RIGHT if tr["swing"][k, 0] == 0 else Side.LEFT
+        yaw = tr["foot_yaw"][k, 0 if pivot is Side.LEFT else 1]
+        region = SupportRegion.of_soles(sole, [tr.foot(pivot)[k]], [yaw])
+        close += region.signed_distance(tr["zmp_desired"][k]) > -margin + 1e-9
+    assert close <= result.walker.saturated_ticks  # measured: 0 of 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,force,start", [
+    ("talos_flat", (300.0, 0.0, 0.0), 1.25),  # 30 N s forward, early in step 2
+    ("talos_flat", (-300.0, 0.0, 0.0), 1.25),  # 30 N s backward
+    ("g1_flat", (0.0, -70.0, 0.0), 1.45),  # 7 N s outward, early in step 2
+])
+def test_a_push_beyond_reach_is_caught_by_a_shorter_step(name, force, start, scenarios_dir, tmp_path):
+    """Step timing (`shorten_steps`): the landing that catches the push is beyond the leg's reach at the
+    planned time, so the step lands sooner. Each of these fell before step timing (and, on the G1, the ZMP
+    margin) was added (the push sweeps)."""
+    from controller.types import EventKind
+
+    result = run_scenario(load(_pushed(scenarios_dir, tmp_path, name, start, force, 0.1)))
+    assert result.completed, result.fall_reason
+    shortened = [e for e in result.walker.events if e.kind is EventKind.STEP_SHORTENED]
+    assert shortened and all(e.data["new_remaining"] < e.data["old_remaining"] for e in shortened)

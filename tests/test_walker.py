@@ -120,3 +120,68 @@ def test_landing_modification_recovers_a_push_no_extension_can(calm, tmp_path, m
                         lambda sc, profile, sole: dataclasses.replace(original(sc, profile, sole), modify_landing=False))
     r = run_scenario(sc)
     assert not r.completed and r.fall_reason is not None
+
+
+def _with_params(monkeypatch, **changes):
+    """Run the next scenarios with these WalkParams fields changed (as a robot profile would set them)."""
+    import tools.loop as loop_module
+
+    original = loop_module.walk_params
+    monkeypatch.setattr(loop_module, "walk_params",
+                        lambda sc, profile, sole: dataclasses.replace(original(sc, profile, sole), **changes))
+
+
+def test_lift_off_waits_at_most_lift_off_wait_for_the_leaving_foot_to_unload(calm, tmp_path, monkeypatch):
+    """The point mass's kinematic feet carry their contact until they lift: every lift-off after a touchdown
+    waits exactly the bound (without it, the calm walk lifts off on the touchdown tick or the next)."""
+    wait_ticks = 40
+    _with_params(monkeypatch, lift_off_wait=wait_ticks * calm.trace.dt)
+    r = run_scenario(_scenario(tmp_path, 0.8, STEPS))
+    assert r.completed
+    for lift, landing in zip(single_support_windows(r.walker.events)[1:], single_support_windows(r.walker.events)):
+        assert lift[0] - landing[1] == wait_ticks
+    for lift, landing in zip(single_support_windows(calm.walker.events)[1:], single_support_windows(calm.walker.events)):
+        assert lift[0] - landing[1] < wait_ticks
+
+
+def test_the_law_keeps_the_desired_zmp_the_margin_inside_the_soles(tmp_path, monkeypatch):
+    """The long fast step of the extension test puts the desired ZMP on the sole edge; with zmp_margin the law's
+    soles are shrunk and the desired ZMP stays that far inside the real ones, at every tick."""
+    steps = [{"foot": "left", "at": [0.30, 0.10, 0.0]}, {"foot": "right", "at": [0.30, -0.05, 0.0]}]
+    plain = run_scenario(_scenario(tmp_path, 0.3, steps))
+    assert max_desired_zmp_outside(plain, clip=False) > -1e-9  # on the edge
+    margin = 0.01
+    _with_params(monkeypatch, zmp_margin=margin)
+    r = run_scenario(_scenario(tmp_path, 0.3, steps))
+    assert r.completed
+    assert max_desired_zmp_outside(r, clip=False) <= -margin + 1e-9
+    assert r.walker.landings[0].step_duration > plain.walker.landings[0].step_duration  # a longer extension
+
+
+def test_a_push_beyond_the_legs_reach_shortens_the_step(calm, tmp_path, monkeypatch):
+    """2 N s sideways at mid single support of step 2, a 0.3 m reach: the landing that would catch the push is
+    out of reach (0.46 m from the pivot), so the step lands sooner (the capture point diverges as e^(zeta t)),
+    within reach; kept at its time, the clamped landing cannot catch it."""
+    k0 = _centred_push_tick(calm, 2)
+    sc = _scenario(tmp_path, 0.8, STEPS, [_push(k0, calm.trace.dt, -20.0)])
+    _with_params(monkeypatch, max_step_length=0.3, shorten_steps=True)
+    r = run_scenario(sc)
+    shortened = [e for e in r.walker.events if e.kind is EventKind.STEP_SHORTENED]
+    assert shortened and all(e.data["new_remaining"] < e.data["old_remaining"] for e in shortened)
+    assert shortened[0].text.startswith("step shortened: ")
+    assert r.completed
+    moved, pivot = r.walker.landings[1], r.walker.landings[0]
+    assert np.linalg.norm(moved.planned[:2] - pivot.planned[:2]) <= 0.3 + 0.005  # measured 0.300 m
+    assert moved.step_duration < calm.walker.landings[1].step_duration - 0.05  # measured 0.728 s against 0.8 s
+    _with_params(monkeypatch, max_step_length=0.3, shorten_steps=False)
+    assert not run_scenario(sc).completed
+
+
+def test_a_zmp_margin_that_leaves_no_sole_is_refused():
+    from controller.gait import Walker
+    from controller.types import WalkParams
+
+    with pytest.raises(ValueError, match=r"^zmp_margin must be in \[0, half the sole's width\) \(got 0\.03 for a "
+                                         r"0\.09 x 0\.06 m sole\)$"):
+        Walker([], WalkParams(zmp_margin=0.03))
+    Walker([], WalkParams(zmp_margin=0.029))
