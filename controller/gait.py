@@ -11,8 +11,8 @@ II-C, III), in the manner of lipm_walking_controller's states.
 
 A step lands at T, counted in ticks; a duration extension (sec. II-C) moves T later, a landing-point
 modification moves the landing point, and step timing (`shorten_steps`) moves T earlier when that point would be
-beyond the leg's reach. The law's support polygons are the soles shrunk by `zmp_margin`. Plant-agnostic: it reads an `Estimate` and returns a `Command` each
-tick; it never integrates the plant.
+beyond the leg's reach. The law's support polygons are the soles shrunk by `zmp_margin`. Plant-agnostic: it
+reads an `Estimate` and returns a `Command` each tick; it never integrates the plant.
 """
 
 from __future__ import annotations
@@ -398,7 +398,7 @@ class Walker:
         if not (math.isfinite(float(target[0])) and math.isfinite(float(target[1]))):
             return zmp, com_acc, region, outside  # e^(zeta dt N) overflows as the COM drops onto the sole: no aim
         if p.shorten_steps and self.phase is Phase.SINGLE_SUPPORT:  # before lift-off the DS keeps the swing time
-            target = self._shorten_step(k, ctx, step, aim, target, yaw_pivot)
+            target = self._shorten_step(k, ctx, step, aim, target)
         old = np.asarray(step.p_world, dtype=float)[:2]
         if math.isfinite(p.modify_landing_rate):
             move = target - old
@@ -429,8 +429,7 @@ class Walker:
         cp_target = landing.landing_for_zmp(ctx.cp, ctx.zeta, remaining_ticks, self.params.dt, ctx.p_pivot, aim)
         return self._landing_for_cp_target(step, cp_target, ctx.zeta)
 
-    def _shorten_step(self, k: int, ctx, step: Footstep, aim: np.ndarray, target: np.ndarray,
-                      yaw_pivot: float) -> np.ndarray:
+    def _shorten_step(self, k: int, ctx, step: Footstep, aim: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Step timing: if the landing `target` [m] that puts the law's ZMP on `aim` lies beyond the leg's reach
         (max_step_length from the pivot), land at the latest tick whose such landing is within it (bisection: the
         demand grows with the time left, as the capture point diverges), or after modify_landing_min_time if

@@ -86,6 +86,15 @@ def test_without_extension_the_same_case_leaves_the_support(tmp_path, monkeypatc
     assert r.walker.max_zmp_outside_support == pytest.approx(max_desired_zmp_outside(r), abs=1e-12)
 
 
+def _with_params(monkeypatch, **changes):
+    """Run the next scenarios with these WalkParams fields changed (as a robot profile would set them)."""
+    import tools.loop as loop_module
+
+    original = loop_module.walk_params
+    monkeypatch.setattr(loop_module, "walk_params",
+                        lambda sc, profile, sole: dataclasses.replace(original(sc, profile, sole), **changes))
+
+
 def test_a_push_changes_the_command_from_the_tick_after_it_starts(calm, tmp_path):
     """6 N for 0.1 s at the middle of step 1's single support: the commands are those of the calm walk up to the
     push's first tick (its force acts during that tick), differ on the next, and every step still lands."""
@@ -113,22 +122,14 @@ def test_landing_modification_recovers_a_push_no_extension_can(calm, tmp_path, m
     assert moved.planned[1] < -0.1  # the right foot stepped out to catch the push
     assert max(l.cp_error for l in r.walker.landings) < 1e-12
 
-    import tools.loop as loop_module
-
-    original = loop_module.walk_params
-    monkeypatch.setattr(loop_module, "walk_params",
-                        lambda sc, profile, sole: dataclasses.replace(original(sc, profile, sole), modify_landing=False))
+    _with_params(monkeypatch, modify_landing=False)
     r = run_scenario(sc)
     assert not r.completed and r.fall_reason is not None
 
 
-def _with_params(monkeypatch, **changes):
-    """Run the next scenarios with these WalkParams fields changed (as a robot profile would set them)."""
-    import tools.loop as loop_module
-
-    original = loop_module.walk_params
-    monkeypatch.setattr(loop_module, "walk_params",
-                        lambda sc, profile, sole: dataclasses.replace(original(sc, profile, sole), **changes))
+def _consecutive(windows):
+    """(this step's window, the previous step's window) for every step after the first."""
+    return zip(windows[1:], windows)
 
 
 def test_lift_off_waits_at_most_lift_off_wait_for_the_leaving_foot_to_unload(calm, tmp_path, monkeypatch):
@@ -138,10 +139,10 @@ def test_lift_off_waits_at_most_lift_off_wait_for_the_leaving_foot_to_unload(cal
     _with_params(monkeypatch, lift_off_wait=wait_ticks * calm.trace.dt)
     r = run_scenario(_scenario(tmp_path, 0.8, STEPS))
     assert r.completed
-    for lift, landing in zip(single_support_windows(r.walker.events)[1:], single_support_windows(r.walker.events)):
-        assert lift[0] - landing[1] == wait_ticks
-    for lift, landing in zip(single_support_windows(calm.walker.events)[1:], single_support_windows(calm.walker.events)):
-        assert lift[0] - landing[1] < wait_ticks
+    for (lift, _), (_, landing) in _consecutive(single_support_windows(r.walker.events)):
+        assert lift - landing == wait_ticks
+    for (lift, _), (_, landing) in _consecutive(single_support_windows(calm.walker.events)):
+        assert lift - landing < wait_ticks
 
 
 def test_the_law_keeps_the_desired_zmp_the_margin_inside_the_soles(tmp_path, monkeypatch):
