@@ -3,7 +3,8 @@ II-C, III), in the manner of lipm_walking_controller's states.
 
     DOUBLE_SUPPORT  enter: decide the step (online allocation)   run: the planner's desired ZMP travels into the
                     pivot sole; once it is inside (and, with `lift_off_wait`, the leaving foot is measured
-                    unloaded), the swing foot lifts off (t + T_L) -> SINGLE_SUPPORT
+                    unloaded), or past T + max_extension (overdue), the swing foot lifts off (t + T_L)
+                    -> SINGLE_SUPPORT
     SINGLE_SUPPORT  enter: a tractor on a new swing path          run: the law over the pivot sole, the tractor
                     tows the foot; touchdown (or T, on a plant without contact sensing) -> leave: record the
                     landing -> DOUBLE_SUPPORT, or SETTLE when the plan is done
@@ -11,7 +12,8 @@ II-C, III), in the manner of lipm_walking_controller's states.
 
 A step lands at T, counted in ticks; a duration extension (sec. II-C) moves T later, a landing-point
 modification moves the landing point, and step timing (`shorten_steps`) moves T earlier when that point would be
-beyond the leg's reach. The law's support polygons are the soles shrunk by `zmp_margin`. Plant-agnostic: it
+beyond the leg's reach. The law's support polygons are the soles shrunk by `zmp_margin`, and its capture-point
+aim is drawn toward the pivot so that the target is reached `transfer_time` after touchdown. Plant-agnostic: it
 reads an `Estimate` and returns a `Command` each tick; it never integrates the plant.
 """
 
@@ -52,6 +54,8 @@ class Walker:
                              f"{params.sole.length} x {params.sole.width} m sole)")
         self._law_sole = SoleShape(params.sole.length - 2.0 * m, params.sole.width - 2.0 * m,
                                    params.sole.heel_to_point - m)
+        if not (math.isfinite(params.transfer_time) and params.transfer_time >= 0.0):
+            raise ValueError(f"transfer_time must be finite and >= 0 s (got {params.transfer_time!r})")
         self.planner = planner if planner is not None else FootGuidedPlanner()
         self.ground = ground
         self.gravity = gravity
@@ -162,7 +166,14 @@ class Walker:
         p = self.params
         t_law = time.perf_counter_ns()
         ctx, zmp, com_acc, region, pivot_sole = self._law(k, est, both_feet=True)
-        if pivot_sole.contains(zmp) and self.planner.may_lift_off(ctx, pivot_sole) and self._unloaded(k, est):
+        # A step whose capture-point target lies in the double-support hull (a short step beside the swing foot)
+        # can hold the law's ZMP at the capture point, off the pivot sole, for ever: past the most a step may be
+        # lengthened the swing foot lifts off anyway and the single-support law takes over.
+        overdue = (self._landing_tick - self._step_start_tick) * p.dt > p.step_duration + p.max_extension
+        if overdue or (pivot_sole.contains(zmp) and self.planner.may_lift_off(ctx, pivot_sole)
+                       and self._unloaded(k, est)):
+            if overdue:
+                self.record_event(k, EventKind.LIFT_OFF_OVERDUE, waited=(k - self._step_start_tick) * p.dt)
             self._switch(k, est, Phase.SINGLE_SUPPORT)
             region = pivot_sole
         elif self._landing_tick - k <= self._ticks(p.min_swing_duration):
@@ -244,7 +255,7 @@ class Walker:
         """[m] the measured capture point's distance from the current step's target (`_cp_target`)."""
         step = self.current_step
         cp, zeta = self._capture_point(est, est.p_world_foot[step.side.other][2])
-        return float(np.linalg.norm(cp - self._cp_target(step, zeta)))
+        return float(np.linalg.norm(cp - self._aim(step, zeta, est.p_world_foot[step.side.other][:2])))
 
     def _leave_single_support(self, k: int, est: Estimate) -> None:
         """Touchdown: record the landing (and the capture point then) and start the next step's clock."""
@@ -255,7 +266,7 @@ class Walker:
                           step.yaw, float(est.yaw_world_foot[step.side]))
         self.landings.append(landing)
         # The law aims at its own target (cp_offset: ahead of the landing point), by the scheduled landing tick.
-        cp_target = self._cp_target(step, zeta)
+        cp_target = self._aim(step, zeta, est.p_world_foot[step.side.other][:2])
         self.record_event(k, EventKind.LANDING, foot=step.side.value, error=landing.error,
                           cp_error=landing.cp_error, extended=self._step_extension_ticks * self.params.dt,
                           cp_target=cp_target.tolist(), cp_target_error=float(np.linalg.norm(cp - cp_target)),
@@ -301,7 +312,7 @@ class Walker:
         remaining = max(self._landing_tick - k - self._lead_ticks, 1)
         ctx = StepContext(k, self.params.dt, zeta, est.p_world_com[:2], est.v_world_com[:2],
                           None if est.a_world_com is None else est.a_world_com[:2],
-                          p_pivot[:2], self._cp_target(step, zeta), remaining)
+                          p_pivot[:2], self._aim(step, zeta, p_pivot[:2]), remaining)
         pivot_sole = self.support_region(est, pivot, self._law_sole)
         region = self.support_region(est, None, self._law_sole) if both_feet else pivot_sole
         zmp, com_acc = self.planner.desired(ctx)
@@ -329,6 +340,26 @@ class Walker:
         command.swing_p_ref, command.swing_v_ref, command.swing_a_ref = p_ref, v_ref, a_ref
         command.tractor_point = self.tractor.position.copy()
         command.swing_yaw_ref = self.tractor.yaw
+
+    def _aim(self, step: Footstep, zeta: float, p_pivot: np.ndarray) -> np.ndarray:
+        """The law's capture-point aim at its horizon [m]: the target (`_cp_target`) drawn toward the pivot point
+        p_pivot [m] so that it is reached `transfer_time` tau [s] after the touchdown, while the load still passes
+        to the new foot and the centre of pressure stays near the old one: xi(tau) = p + (xi_td - p) e^(zeta tau)
+        (eq. 4 with the ZMP held at p), hence xi_td = p + (target - p) e^(-zeta tau)."""
+        target = self._cp_target(step, zeta)
+        tau = self.params.transfer_time
+        if tau <= 0.0:
+            return target
+        pivot = np.asarray(p_pivot, dtype=float)[:2]
+        return pivot + math.exp(-zeta * tau) * (target - pivot)
+
+    def _target_for_aim(self, aim: np.ndarray, zeta: float, p_pivot: np.ndarray) -> np.ndarray:
+        """The inverse of `_aim`: the capture-point target [m] whose aim is `aim` [m]."""
+        tau = self.params.transfer_time
+        if tau <= 0.0:
+            return np.asarray(aim, dtype=float)
+        pivot = np.asarray(p_pivot, dtype=float)[:2]
+        return pivot + math.exp(zeta * tau) * (np.asarray(aim, dtype=float) - pivot)
 
     def _cp_target(self, step: Footstep, zeta: float) -> np.ndarray:
         """The law's capture-point target dxS [m]: the landing point, or with `cp_offset` the capture point a
@@ -420,14 +451,14 @@ class Walker:
         self._extension_failed_reported = False  # a later failure in this step is news again
         if self.tractor is not None:  # re-aim the swing at the new landing point
             self._retarget_swing = True
-        ctx.p_landing = self._cp_target(new, ctx.zeta)
+        ctx.p_landing = self._aim(new, ctx.zeta, ctx.p_pivot)
         zmp, com_acc = self.planner.desired(ctx)
         return zmp, com_acc, region, max(region.signed_distance(zmp), 0.0)
 
     def _landing_for_zmp(self, step: Footstep, ctx, remaining_ticks: int, aim: np.ndarray) -> np.ndarray:
         """The landing point [m] (x-y) for which the law, with remaining_ticks left, asks for the ZMP aim [m]."""
-        cp_target = landing.landing_for_zmp(ctx.cp, ctx.zeta, remaining_ticks, self.params.dt, ctx.p_pivot, aim)
-        return self._landing_for_cp_target(step, cp_target, ctx.zeta)
+        cp_aim = landing.landing_for_zmp(ctx.cp, ctx.zeta, remaining_ticks, self.params.dt, ctx.p_pivot, aim)
+        return self._landing_for_cp_target(step, self._target_for_aim(cp_aim, ctx.zeta, ctx.p_pivot), ctx.zeta)
 
     def _shorten_step(self, k: int, ctx, step: Footstep, aim: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Step timing: if the landing `target` [m] that puts the law's ZMP on `aim` lies beyond the leg's reach

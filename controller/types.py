@@ -94,6 +94,7 @@ class EventKind(enum.Enum):
 
     FOOTSTEP = "footstep"  # online allocation decided a landing: foot, at
     LIFT_OFF = "lift_off"  # foot, path (the swing path sampled, for the recording)
+    LIFT_OFF_OVERDUE = "lift_off_overdue"  # waited [s]: the lift-off that follows did not wait for the ZMP
     LANDING = "landing"  # foot, error, cp_error, extended
     EXTENSION = "extension"  # old_remaining, new_remaining, outside
     EXTENSION_FAILED = "extension_failed"  # outside
@@ -114,6 +115,8 @@ _EVENT_TEXT = {
     EventKind.FOOTSTEP: lambda d: (f"next foothold: {d['foot']} at {_xyz(d['at'])}"
                                    + (f", yaw {d['yaw']:.3f} rad" if d.get("yaw") else "")),
     EventKind.LIFT_OFF: lambda d: f"{d['foot']} foot lifted off",
+    EventKind.LIFT_OFF_OVERDUE: lambda d: f"lift-off overdue after {d['waited']:.2f} s in double support: "
+                                          "lifting without the desired ZMP in the pivot sole",
     EventKind.LANDING: lambda d: (f"{d['foot']} foot landed: error {d['error'] * 1e3:.2f} mm, capture-point error "
                                   f"{d['cp_error'] * 1e3:.2f} mm" + (f", step extended by {d['extended'] * 1e3:.0f} "
                                                                      f"ms in all" if d["extended"] > 0 else "")),
@@ -213,6 +216,7 @@ class WalkParams:
     touchdown_lead_predicted: bool = False  # instead: from the towed foot predicted at lift-off, step by step
     first_step_extra: float = 0.0  # [s] added to T of the first step (from standing the CP must first reach the pivot)
     cp_offset: bool = False  # aim the law at the periodic-gait capture point toward the next step, not the landing
+    transfer_time: float = 0.0  # [s] the law's aim is drawn toward the pivot: its target is reached this long after touchdown
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ PROFILE = RobotProfile(
                       swing_approach_height=0.03, swing_approach_factor=3.0, touchdown_lead=0.01,
                       modify_landing=True, modify_landing_deadband=0.01, modify_landing_min_time=0.2,
                       modify_landing_rate=2.0, modify_landing_tread_margin=0.03, shorten_steps=True,
-                      zmp_margin=0.012),
+                      zmp_margin=0.012, transfer_time=0.03),
     urdf="g1_description/urdf/g1_29dof_rev_1_0.urdf",
     base_link="pelvis",
     ankle_links=("left_ankle_roll_link", "right_ankle_roll_link"),

@@ -290,7 +290,9 @@ def test_full_body_turning_scenes(scenarios_dir, tmp_path, name, n_steps):
     assert code == 0 and summary["completed"], summary["fall_reason"]
     assert summary["steps_landed"] == summary["steps_planned"] == n_steps
     assert max(l["error"] for l in summary["landings"]) < 0.005
-    assert max(l["cp_error"] for l in summary["landings"]) < 0.04
+    # the capture point at touchdown from the law's own target (on the G1 its aim short of the landing point by
+    # the load transfer: `transfer_time`)
+    assert summary["cp_target_error"]["max"] < 0.04
     assert summary["zmp_tracking"]["single_support"]["mean"] < 0.015
     assert summary["edge_contacts"] == 0
     assert (tmp_path / "loci.png").exists() and (tmp_path / "recording.rrd").exists()

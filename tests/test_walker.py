@@ -127,6 +127,52 @@ def test_landing_modification_recovers_a_push_no_extension_can(calm, tmp_path, m
     assert not r.completed and r.fall_reason is not None
 
 
+def test_with_a_transfer_time_the_law_lands_the_capture_point_on_its_aim_short_of_the_target(tmp_path,
+                                                                                               monkeypatch):
+    """transfer_time tau: the law's aim is the target drawn toward the pivot point p, xi = p + (target - p)
+    e^(-zeta tau), so that with the ZMP held at p for tau after touchdown the capture point reaches the target
+    (eq. 4). On the point mass the law lands it on that aim exactly."""
+    tau = 0.04
+    _with_params(monkeypatch, transfer_time=tau)
+    r = run_scenario(_scenario(tmp_path, 0.8, STEPS))
+    assert r.completed
+    landings = [e for e in r.walker.events if e.kind is EventKind.LANDING]
+    for event, step in zip(landings, STEPS):
+        pivot = r.trace.foot(Side(step["foot"]).other)[event.tick][:2]  # where the pivot foot stands (measured)
+        zeta = float(r.trace["zeta"][event.tick - 1, 0])
+        target = np.array(step["at"][:2])
+        aim = pivot + np.exp(-zeta * tau) * (target - pivot)
+        assert np.allclose(event.data["cp_target"], aim, rtol=0.0, atol=1e-12)
+        assert event.data["cp_target_error"] < 1e-12
+        after = pivot + (np.array(event.data["cp_target"]) - pivot) * np.exp(zeta * tau)  # tau with ZMP at p
+        assert np.allclose(after, target, rtol=0.0, atol=1e-12)
+        assert np.linalg.norm(aim - target) > 0.01  # 8-16 mm short of the landing point
+
+
+def test_a_modified_landing_puts_the_zmp_inside_with_a_transfer_time(calm, tmp_path, monkeypatch):
+    """The landing-point modification inverts the law through the transfer aim: at every tick it moves the
+    landing, the desired ZMP is on the support (a wrong inverse would leave it out by ~15 % of the demand)."""
+    _with_params(monkeypatch, transfer_time=0.04)
+    sc = _scenario(tmp_path, 0.8, STEPS, [_push(_centred_push_tick(calm, 2), calm.trace.dt, -20.0)])
+    r = run_scenario(sc)
+    assert r.completed
+    modified = [e.tick for e in r.walker.events if e.kind is EventKind.LANDING_MODIFIED]
+    assert modified
+    tr, sole = r.trace, r.scenario.sole
+    for k in modified:
+        region = SupportRegion.of_soles(sole, [tr.foot(Side.LEFT)[k]])
+        assert region.signed_distance(tr["zmp_desired"][k][:2]) <= 1e-9, k
+
+
+def test_a_negative_transfer_time_is_refused():
+    from controller.gait import Walker
+    from controller.types import WalkParams
+
+    with pytest.raises(ValueError, match=r"^transfer_time must be finite and >= 0 s \(got -0\.01\)$"):
+        Walker([], WalkParams(transfer_time=-0.01))
+    Walker([], WalkParams(transfer_time=0.0))
+
+
 def _consecutive(windows):
     """(this step's window, the previous step's window) for every step after the first."""
     return zip(windows[1:], windows)
@@ -186,3 +232,27 @@ def test_a_zmp_margin_that_leaves_no_sole_is_refused():
                                          r"0\.09 x 0\.06 m sole\)$"):
         Walker([], WalkParams(zmp_margin=0.03))
     Walker([], WalkParams(zmp_margin=0.029))
+
+
+def test_a_lift_off_that_never_comes_is_made_when_overdue(tmp_path, monkeypatch):
+    """A planner that never allows the lift-off (a step whose target holds the law's ZMP off the pivot sole,
+    measured on a G1 turning walk): past T plus max_extension in double support (counted from T -
+    min_swing_duration, where the landing starts being delayed) the foot lifts off anyway, with a
+    LIFT_OFF_OVERDUE event, and the walk completes."""
+    import tools.loop as loop_module
+    from controller.planners import FootGuidedPlanner
+
+    class NeverLifts(FootGuidedPlanner):
+        def may_lift_off(self, ctx, pivot_sole) -> bool:
+            return False
+
+    monkeypatch.setattr(loop_module, "make_planner", lambda *args: NeverLifts())
+    _with_params(monkeypatch, max_extension=0.5)
+    r = run_scenario(_scenario(tmp_path, 0.8, STEPS[:2]))
+    overdue = [e for e in r.walker.events if e.kind is EventKind.LIFT_OFF_OVERDUE]
+    assert len(overdue) == 2
+    for e in overdue:
+        assert e.data["waited"] == pytest.approx(0.8 + 0.5 - 0.2, abs=2e-3)
+    assert overdue[0].text == "lift-off overdue after 1.10 s in double support: lifting without the desired ZMP " \
+                              "in the pivot sole"
+    assert r.completed
