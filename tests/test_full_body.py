@@ -294,7 +294,7 @@ def test_the_g1_asks_for_its_zmp_off_the_sole_edges(scenarios_dir):
 @pytest.mark.parametrize("name,force,start", [
     ("talos_flat", (300.0, 0.0, 0.0), 1.25),  # 30 N s forward, early in step 2
     ("talos_flat", (-300.0, 0.0, 0.0), 1.25),  # 30 N s backward
-    ("g1_flat", (0.0, -70.0, 0.0), 1.45),  # 7 N s outward, early in step 2
+    ("g1_flat", (0.0, -100.0, 0.0), 1.65),  # 10 N s outward, in step 2 (falls without step timing: measured)
 ])
 def test_a_push_beyond_reach_is_caught_by_a_shorter_step(name, force, start, scenarios_dir, tmp_path):
     """Step timing (`shorten_steps`): the landing that catches the push is beyond the leg's reach at the
