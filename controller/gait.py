@@ -345,7 +345,7 @@ class Walker:
         """The law's capture-point aim at its horizon [m]: the target (`_cp_target`) drawn toward the pivot point
         p_pivot [m] so that it is reached `transfer_time` tau [s] after the touchdown, while the load still passes
         to the new foot and the centre of pressure stays near the old one: xi(tau) = p + (xi_td - p) e^(zeta tau)
-        (eq. 4 with the ZMP held at p), hence xi_td = p + (target - p) e^(-zeta tau)."""
+        (xi' = zeta (xi - p), from eqs. 1-2, with the ZMP held at p), hence xi_td = p + (target - p) e^(-zeta tau)."""
         target = self._cp_target(step, zeta)
         tau = self.params.transfer_time
         if tau <= 0.0:

@@ -131,7 +131,7 @@ def test_with_a_transfer_time_the_law_lands_the_capture_point_on_its_aim_short_o
                                                                                                monkeypatch):
     """transfer_time tau: the law's aim is the target drawn toward the pivot point p, xi = p + (target - p)
     e^(-zeta tau), so that with the ZMP held at p for tau after touchdown the capture point reaches the target
-    (eq. 4). On the point mass the law lands it on that aim exactly."""
+    (xi' = zeta (xi - p), eqs. 1-2). On the point mass the law lands it on that aim exactly."""
     tau = 0.04
     _with_params(monkeypatch, transfer_time=tau)
     r = run_scenario(_scenario(tmp_path, 0.8, STEPS))
