@@ -255,3 +255,14 @@ class WbcParams:
     # Measured-ZMP compensation, off at 0: eps low-passes (w * measured COP + (1 - w) * the reference's
     # inverse-dynamics COP) - the model's input, so the reference shifts until the MEASURED COP is on the desired.
     zmp_compensation_measured: float = 0.0  # w
+    # Touchdown: the landed foot's IK target starts where the IK had the foot (levelled) and moves to its measured
+    # pose with this time constant (0: at once). At once, the IK's solution jumps on the touchdown tick: the joint
+    # targets, and through the differenced dq and ddq the feed-forward torques, jump with it.
+    anchor_time: float = 0.0  # [s]
+    # Lift-off: the swing foot's task turns from hard to soft and the IK's solution jumps (a few mrad); with this
+    # set, dq is kept on that tick instead of differenced through the jump (a ddq spike of ~100 rad/s^2 otherwise).
+    lift_off_keep_velocity: bool = False
+
+    def __post_init__(self):
+        if not (math.isfinite(self.anchor_time) and self.anchor_time >= 0.0):
+            raise ValueError(f"WbcParams.anchor_time must be finite and >= 0 s (got {self.anchor_time!r})")

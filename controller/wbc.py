@@ -10,13 +10,16 @@ Per 1 ms tick (`WholeBodyController.update`):
    measured state -> law -> reference -> robot. Height: `com_height` over the support ground (the pivot
    sole, or the mean of both in double support), reached with a first-order lag `com_height_time` whose
    vertical acceleration is bounded (`com_height_max_acceleration`, `com_height_step`).
-2. Feet. A foot on the ground is held where it touched down (its measured pose, levelled). The swing foot
+2. Feet. A foot on the ground is held where it touched down (its measured pose, levelled); with
+   `anchor_time` its target starts where the IK had the foot and reaches that pose with this time constant,
+   so that the IK's solution does not jump on the touchdown tick. The swing foot
    follows a reference state integrated from the tractor's traction f_VT (eq. 32: the foot acceleration,
    computed by the tractor on the measured foot), so the reference leads the measurement as position
    control needs.
 3. One placo KinematicsSolver step: support feet hard, swing foot, COM, trunk upright, posture (soft).
-4. dq = (q_k - q_{k-1}) / dt, ddq by finite difference (low-passed), feed-forward torques of (q, dq, ddq)
-   (controller.feedforward), actuator targets  ctrl = q + (kv / kp) dq + tau_ff / kp.
+4. dq = (q_k - q_{k-1}) / dt (with `lift_off_keep_velocity`, kept on a lift-off tick: releasing the foot's
+   hard task jumps the IK's solution, which is no motion), ddq by finite difference (low-passed), feed-forward
+   torques of (q, dq, ddq) (controller.feedforward), actuator targets  ctrl = q + (kv / kp) dq + tau_ff / kp.
 
 Frames: world; the IK's world is anchored on the measured feet at every touchdown.
 """
@@ -33,7 +36,7 @@ import pinocchio as pin
 
 from controller.feedforward import FeedForward, InverseDynamicsFeedForward
 from controller.support import Side
-from controller.types import Command, Estimate, Phase, WbcParams, mid_angle
+from controller.types import Command, Estimate, Phase, WbcParams, mid_angle, wrap_angle
 
 
 
@@ -159,6 +162,8 @@ class WholeBodyController:
         self.eps = np.zeros(2)
         self._zmp_input = None
         self.swing: Side | None = None
+        self._anchor: dict = {}  # side -> the measured pose a landed foot's target is moving to
+        self._anchor_alpha = dt / (params.anchor_time + dt) if params.anchor_time > 0 else 1.0
         self._p_swing = np.zeros(3)
         self._v_swing = np.zeros(3)
         self.ik_ns = 0
@@ -176,9 +181,15 @@ class WholeBodyController:
             return
         if self.swing is not None:
             T = foot_pose(self.swing)
-            self.foot_target[self.swing] = _level(T, float(self.ground.height_at(T[0, 3])))
+            anchor = _level(T, float(self.ground.height_at(T[0, 3])))
+            if self.params.anchor_time > 0.0:
+                self._anchor[self.swing] = anchor
+                self.foot_target[self.swing] = _level(self.robot.get_T_world_frame(self.foot_frames[self.swing]))
+            else:
+                self.foot_target[self.swing] = anchor
             self.foot_task[self.swing].configure(self.foot_frames[self.swing], "hard", 1.0, 1.0)
         if swing is not None:
+            self._anchor.pop(swing, None)
             self._p_swing = self.robot.get_T_world_frame(self.foot_frames[swing])[:3, 3].copy()
             self._v_swing = np.zeros(3)
             p = self.params
@@ -215,10 +226,13 @@ class WholeBodyController:
         t0 = time.perf_counter_ns()
         dt, p = self.dt, self.params
         swing = cmd.swing_side if (cmd is not None and cmd.phase is Phase.SINGLE_SUPPORT) else None
-        if swing != self.swing:
+        switched = swing != self.swing
+        if switched:
             self._set_swing(swing, foot_pose)
             for s in Side:
                 self.foot_task[s].T_world_frame = self.foot_target[s]
+        for s, anchor in self._anchor.items():
+            self._approach(s, anchor)
         if not hold and cmd is not None:
             u = cmd.zmp[:2] - self.eps
             self.com.step(u, cmd.zeta, dt)
@@ -246,6 +260,8 @@ class WholeBodyController:
         q = self.robot.state.q.copy()  # state.q is a view on placo's memory
         if hold:
             dq = self._zero_v
+        elif switched and swing is not None and p.lift_off_keep_velocity:
+            dq = self.dq.copy()  # the IK's jump as the foot's hard task is released is no motion
         else:
             dq = pin.difference(self.model, self.q, q)
             dq *= 1.0 / dt
@@ -267,6 +283,15 @@ class WholeBodyController:
             self.eps[1] = min(max(float(self.eps[1]), -bound), bound)
         ctrl = q[self.q_index] + self.kv_over_kp * dq[self.v_index] + ff.tau * self.inv_kp
         return JointTargets(ctrl, self.kp, self.kv, q, dq, ff, self.com.p.copy(), self.eps.copy())
+
+    def _approach(self, side: Side, anchor: np.ndarray) -> None:
+        """Move a landed foot's target one tick toward its measured pose (first-order, `anchor_time`)."""
+        T, a = self.foot_target[side], self._anchor_alpha
+        T[:3, 3] += a * (anchor[:3, 3] - T[:3, 3])
+        yaw = math.atan2(T[1, 0], T[0, 0])
+        yaw += a * wrap_angle(math.atan2(anchor[1, 0], anchor[0, 0]) - yaw)
+        T[:3, :3] = _yaw_matrix(yaw)
+        self.foot_task[side].T_world_frame = T
 
     def _trunk_yaw(self) -> float:
         """[rad] the trunk's heading: midway between the feet targets' headings (the short way round)."""

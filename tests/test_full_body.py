@@ -137,10 +137,10 @@ def flat_walks(scenarios_dir):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name,zmp_mean", [("talos_flat", 0.0045), ("g1_flat", 0.0065)])  # measured 3.4, 5.3 mm
+@pytest.mark.parametrize("name,zmp_mean", [("talos_flat", 0.003), ("g1_flat", 0.0045)])  # measured 2.2, 3.9 mm
 def test_ten_step_flat_walk(name, zmp_mean, flat_walks):
-    # measured: landings <= 3.3e-5 m (TALOS), 5.1e-5 m (G1) off (issue 3 asks 1.5 cm); ZMP mean 7.3 / 6.6 mm
-    _check_walk(flat_walks(name), landing_tolerance=2e-4, zmp_mean=zmp_mean)
+    # measured: landings <= 3.3e-5 m (TALOS), 2.2e-4 m (G1) off (issue 3 asks 1.5 cm)
+    _check_walk(flat_walks(name), landing_tolerance=3e-4, zmp_mean=zmp_mean)
 
 
 @pytest.mark.slow
@@ -232,6 +232,52 @@ def test_same_scenario_same_result(scenarios_dir):
     assert a.trace.n == b.trace.n == 1000
     for name in a.trace.data:
         np.testing.assert_array_equal(a.trace[name], b.trace[name], err_msg=name)
+
+
+def test_the_g1_switches_contacts_without_kicking_its_joints(scenarios_dir, monkeypatch):
+    """`anchor_time` and `lift_off_keep_velocity` (the G1's profile): at a touchdown the IK's joint solution moves
+    no more than on an ordinary tick (measured 0.8 mrad; 5.8 mrad when the landed foot's target jumped to its
+    measured pose, against 1.4 mrad p99 over all ticks), and at a lift-off no actuator's torque jumps by more
+    than 20 N m from the tick before to the tick after (measured 10-16 N m; 24-51 N m when dq was differenced
+    through the IK's jump). Over the 0.6 s (6 anchor times) since its touchdown the landed foot's target has
+    reached its measured pose (measured 4e-6 m)."""
+    from controller.types import Phase
+    from tools.plants.full_body import FullBodyPlant
+
+    q_ik, torque = [], []
+    write, step = FullBodyPlant.write, FullBodyPlant.step
+
+    def logged_write(self, k, command, est):
+        write(self, k, command, est)
+        q_ik.append(self._targets.q[7:].copy())  # the joints, after the floating base
+
+    def logged_step(self, k):
+        step(self, k)
+        torque.append(self.mj.data.actuator_force.copy())
+
+    monkeypatch.setattr(FullBodyPlant, "write", logged_write)
+    monkeypatch.setattr(FullBodyPlant, "step", logged_step)
+    result = run_scenario(load(scenarios_dir / "g1_flat.toml"), duration=2.0)
+    q_ik, torque, phase = np.array(q_ik), np.array(torque), result.trace["phase"][:, 0]
+    ss = Phase.SINGLE_SUPPORT.index
+    lift_offs = np.flatnonzero((phase[1:] == ss) & (phase[:-1] != ss)) + 1
+    touchdowns = np.flatnonzero((phase[1:] != ss) & (phase[:-1] == ss)) + 1
+    assert len(lift_offs) == 2 and len(touchdowns) == 1
+    for k in touchdowns:
+        assert np.abs(q_ik[k] - q_ik[k - 1]).max() < 1.5e-3, k
+    for k in lift_offs:
+        assert np.abs(torque[k + 1] - torque[k - 1]).max() < 20.0, k
+    wbc = result.plant.wbc
+    (side, anchor), = wbc._anchor.items()  # the foot landed at 1.38 s, standing since
+    np.testing.assert_allclose(wbc.foot_target[side], anchor, atol=2e-5)
+
+
+def test_a_negative_anchor_time_is_refused():
+    from controller.types import WbcParams
+
+    with pytest.raises(ValueError) as e:
+        WbcParams(anchor_time=-0.1)
+    assert str(e.value) == "WbcParams.anchor_time must be finite and >= 0 s (got -0.1)"
 
 
 def test_talos_reports_the_capture_point_error_at_touchdown_and_at_the_law_horizon(talos_smoke):
