@@ -162,7 +162,7 @@ class WholeBodyController:
         self.eps = np.zeros(2)
         self._zmp_input = None
         self.swing: Side | None = None
-        self._anchor: dict = {}  # side -> the measured pose a landed foot's target is moving to
+        self._anchor: dict[Side, np.ndarray] = {}  # the measured pose a landed foot's target is moving to
         self._anchor_alpha = dt / (params.anchor_time + dt) if params.anchor_time > 0 else 1.0
         self._p_swing = np.zeros(3)
         self._v_swing = np.zeros(3)
@@ -176,7 +176,8 @@ class WholeBodyController:
 
     # ---- feet -----------------------------------------------------------------------------------------
     def _set_swing(self, swing: Side | None, foot_pose) -> None:
-        """Phase bookkeeping: a foot that stops swinging is held where it touched down (measured, levelled)."""
+        """Phase bookkeeping: a foot that stops swinging is held where it touched down (measured, levelled; with
+        `anchor_time`, its target moves there from where the IK had the foot)."""
         if swing == self.swing:
             return
         if self.swing is not None:
