@@ -3,8 +3,8 @@ II-C, III), in the manner of lipm_walking_controller's states.
 
     DOUBLE_SUPPORT  enter: decide the step (online allocation)   run: the planner's desired ZMP travels into the
                     pivot sole; once it is inside (and, with `lift_off_wait`, the leaving foot is measured
-                    unloaded), or past T + max_extension (overdue), the swing foot lifts off (t + T_L)
-                    -> SINGLE_SUPPORT
+                    unloaded), past T + max_extension (overdue), or once it has stayed outside both soles
+                    for `saturated_lift_off` (a push), the swing foot lifts off (t + T_L) -> SINGLE_SUPPORT
     SINGLE_SUPPORT  enter: a tractor on a new swing path          run: the law over the pivot sole, the tractor
                     tows the foot; touchdown (or T, on a plant without contact sensing) -> leave: record the
                     landing -> DOUBLE_SUPPORT, or SETTLE when the plan is done
@@ -56,6 +56,8 @@ class Walker:
                                    params.sole.heel_to_point - m)
         if not (math.isfinite(params.transfer_time) and params.transfer_time >= 0.0):
             raise ValueError(f"transfer_time must be finite and >= 0 s (got {params.transfer_time!r})")
+        if not params.saturated_lift_off > 0.0:  # also NaN
+            raise ValueError(f"saturated_lift_off must be > 0 s, inf for off (got {params.saturated_lift_off!r})")
         self.planner = planner if planner is not None else FootGuidedPlanner()
         self.ground = ground
         self.gravity = gravity
@@ -68,6 +70,7 @@ class Walker:
         self._lift_tick = 0
         self.tractor: VirtualTractor | None = None
         self._extension_failed_reported = False
+        self._saturated_ds_ticks = 0  # consecutive double-support ticks of a saturated law (saturated_lift_off)
         self.max_zmp_outside_support = 0.0  # [m], of the desired ZMP before any clipping
         self.saturated_ticks = 0  # ticks whose desired ZMP stayed outside the support region after extension
         self.rest_goal: np.ndarray | None = None
@@ -170,10 +173,17 @@ class Walker:
         # can hold the law's ZMP at the capture point, off the pivot sole, for ever: past the most a step may be
         # lengthened the swing foot lifts off anyway and the single-support law takes over.
         overdue = (self._landing_tick - self._step_start_tick) * p.dt > p.step_duration + p.max_extension
-        if overdue or (pivot_sole.contains(zmp) and self.planner.may_lift_off(ctx, pivot_sole)
-                       and self._unloaded(k, est)):
+        # Only a planner that times and places its steps (`extends`) can catch the capture point by lifting off.
+        self._saturated_ds_ticks = self._saturated_ds_ticks + 1 if (
+            self.planner.extends and region.signed_distance(zmp) > p.modify_landing_deadband) else 0
+        saturated = self._saturated_ds_ticks * p.dt >= p.saturated_lift_off
+        if overdue or saturated or (pivot_sole.contains(zmp) and self.planner.may_lift_off(ctx, pivot_sole)
+                                    and self._unloaded(k, est)):
             if overdue:
                 self.record_event(k, EventKind.LIFT_OFF_OVERDUE, waited=(k - self._step_start_tick) * p.dt)
+            elif saturated:
+                self.record_event(k, EventKind.LIFT_OFF_SATURATED, waited=(k - self._step_start_tick) * p.dt)
+            self._saturated_ds_ticks = 0
             self._switch(k, est, Phase.SINGLE_SUPPORT)
             region = pivot_sole
         elif self._landing_tick - k <= self._ticks(p.min_swing_duration):

@@ -95,6 +95,7 @@ class EventKind(enum.Enum):
     FOOTSTEP = "footstep"  # online allocation decided a landing: foot, at
     LIFT_OFF = "lift_off"  # foot, path (the swing path sampled, for the recording)
     LIFT_OFF_OVERDUE = "lift_off_overdue"  # waited [s]: the lift-off that follows did not wait for the ZMP
+    LIFT_OFF_SATURATED = "lift_off_saturated"  # waited [s]: a saturated double support ended (saturated_lift_off)
     LANDING = "landing"  # foot, error, cp_error, extended
     EXTENSION = "extension"  # old_remaining, new_remaining, outside
     EXTENSION_FAILED = "extension_failed"  # outside
@@ -117,6 +118,8 @@ _EVENT_TEXT = {
     EventKind.LIFT_OFF: lambda d: f"{d['foot']} foot lifted off",
     EventKind.LIFT_OFF_OVERDUE: lambda d: f"lift-off overdue after {d['waited']:.2f} s in double support: "
                                           "lifting without the desired ZMP in the pivot sole",
+    EventKind.LIFT_OFF_SATURATED: lambda d: f"lift-off after {d['waited']:.2f} s in double support: the desired "
+                                            "ZMP stayed outside both soles",
     EventKind.LANDING: lambda d: (f"{d['foot']} foot landed: error {d['error'] * 1e3:.2f} mm, capture-point error "
                                   f"{d['cp_error'] * 1e3:.2f} mm" + (f", step extended by {d['extended'] * 1e3:.0f} "
                                                                      f"ms in all" if d["extended"] > 0 else "")),
@@ -191,6 +194,11 @@ class WalkParams:
     # [s] up to this long after a touchdown, lift-off also waits until the foot that leaves is measured unloaded
     # (its contact off): the desired ZMP on the pivot sole does not yet mean the weight is there (0: off)
     lift_off_wait: float = 0.0
+    # [s] a double support whose desired ZMP has stayed over modify_landing_deadband outside both soles this long
+    # (after extension and landing modification) ends at once: standing, the law cannot have its ZMP, while in
+    # the air the step can be timed and placed to catch the capture point (a push; inf: off). Foot-guided only:
+    # the baselines keep their fixed timing.
+    saturated_lift_off: float = math.inf
     modify_landing: bool = True  # move the landing point when no extension keeps the ZMP inside (pushes)
     max_step_length: float = 1.0  # [m] reach from the pivot foot for a modified landing point
     # Guards of the landing-point modification (defaults: none, the point mass's exact plant needs none). A real
@@ -247,6 +255,14 @@ class WbcParams:
     # stops spending centre of pressure on the reference's drift:
     com_pull_position: float = 5.0  # [1/s] rate at which the reference COM is pulled toward the measured one
     com_pull_velocity: float = 5.0  # [1/s] same for its velocity
+    # The reference COM's acceleration is the COM-ZMP model's (eq. 1) at the MEASURED COM, zeta^2 (x - u), not at
+    # the reference's own: after a push the reference, an unstable pendulum of its own, does not diverge away from
+    # the robot (the pulls above then only close a stable error loop).
+    com_reference_measured: bool = False
+    # [m] the desired ZMP that drives the reference is drawn back to at most this far outside the support region
+    # in force: a saturated law's demand far off the soles (a push) otherwise accelerates the reference as no
+    # contact can (inf: off)
+    zmp_reference_max_outside: float = math.inf
     fixed_joints: str = ""  # regex (re.search) of joints the IK leaves at the standing pose (arms, head)
     # Stance-ankle compliance: the PD gains of the ankles of the feet on the ground are scaled by this, so that
     # their torque, hence the centre of pressure under the sole, is mostly the feed-forward's (1: off).
@@ -264,5 +280,8 @@ class WbcParams:
     lift_off_keep_velocity: bool = False
 
     def __post_init__(self):
+        if not self.zmp_reference_max_outside >= 0.0:  # also NaN
+            raise ValueError(f"WbcParams.zmp_reference_max_outside must be >= 0 m, inf for off "
+                             f"(got {self.zmp_reference_max_outside!r})")
         if not (math.isfinite(self.anchor_time) and self.anchor_time >= 0.0):
             raise ValueError(f"WbcParams.anchor_time must be finite and >= 0 s (got {self.anchor_time!r})")

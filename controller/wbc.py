@@ -7,9 +7,12 @@ Per 1 ms tick (`WholeBodyController.update`):
    that the whole-body reference, swing leg and all, puts its multibody ZMP on the desired ZMP (with
    `zmp_compensation_measured` the measured COP takes the reference's COP's place: the robot's own). The law itself
    runs on the MEASURED COM relative to the measured support foot (controller.gait): the closed loop is
-   measured state -> law -> reference -> robot. Height: `com_height` over the support ground (the pivot
-   sole, or the mean of both in double support), reached with a first-order lag `com_height_time` whose
-   vertical acceleration is bounded (`com_height_max_acceleration`, `com_height_step`).
+   measured state -> law -> reference -> robot. With `com_reference_measured` the model's acceleration is taken
+   at the measured COM, and with `zmp_reference_max_outside` the desired ZMP that drives it (and splits the
+   load between the feet) is drawn back toward the support region: after a push the reference neither runs off
+   on its own pendulum nor follows a saturated demand no contact can meet. Height: `com_height` over the
+   support ground (the pivot sole, or the mean of both in double support), reached with a first-order lag
+   `com_height_time` whose vertical acceleration is bounded (`com_height_max_acceleration`, `com_height_step`).
 2. Feet. A foot on the ground is held where it touched down (its measured pose, levelled); with
    `anchor_time` its target starts where the IK had the foot and reaches that pose with this time constant,
    so that the IK's solution does not jump on the touchdown tick. The swing foot
@@ -87,6 +90,18 @@ def com_height_step(z: float, vz: float, z_target: float, alpha: float, a_max: f
     return z + vz * dt, vz
 
 
+def zmp_within(zmp_xy: np.ndarray, support, max_outside: float) -> np.ndarray:
+    """The ZMP (2,) [m] drawn back toward the support region (`controller.support.SupportRegion`, None: none) to at
+    most max_outside [m] outside it, along its offset from the region's closest point (inf: unchanged)."""
+    if max_outside == math.inf or support is None:
+        return zmp_xy
+    outside = support.signed_distance(zmp_xy)
+    if outside <= max_outside:
+        return zmp_xy
+    edge = support.closest_point(zmp_xy)
+    return edge + (zmp_xy - edge) * (max_outside / outside)
+
+
 class ComReference:
     """x-y COM state of the COM-ZMP model, integrated exactly with the ZMP held over each tick; fixed z."""
 
@@ -103,6 +118,16 @@ class ComReference:
         k, w = s / zeta, zeta * s
         self.p[0], self.p[1] = zx + dx * c + vx * k, zy + dy * c + vy * k
         self.v[0], self.v[1] = dx * w + vx * c, dy * w + vy * c
+
+    def step_measured(self, zmp_xy: np.ndarray, zeta: float, dt: float, p_world_com: np.ndarray) -> None:
+        """One tick with the COM-ZMP model's acceleration zeta^2 (x - zmp) (eq. 1) at the MEASURED COM x [m]."""
+        ax = zeta * zeta * (float(p_world_com[0]) - float(zmp_xy[0]))
+        ay = zeta * zeta * (float(p_world_com[1]) - float(zmp_xy[1]))
+        h = 0.5 * dt * dt
+        self.p[0] += self.v[0] * dt + ax * h
+        self.p[1] += self.v[1] * dt + ay * h
+        self.v[0] += ax * dt
+        self.v[1] += ay * dt
 
 
 class WholeBodyController:
@@ -234,9 +259,13 @@ class WholeBodyController:
                 self.foot_task[s].T_world_frame = self.foot_target[s]
         for s, anchor in self._anchor.items():
             self._approach(s, anchor)
+        zmp = None if cmd is None else zmp_within(cmd.zmp[:2], cmd.support, p.zmp_reference_max_outside)
         if not hold and cmd is not None:
-            u = cmd.zmp[:2] - self.eps
-            self.com.step(u, cmd.zeta, dt)
+            u = zmp - self.eps
+            if p.com_reference_measured and est is not None:
+                self.com.step_measured(u, cmd.zeta, dt, est.p_world_com)
+            else:
+                self.com.step(u, cmd.zeta, dt)
             if est is not None and (p.com_pull_position > 0 or p.com_pull_velocity > 0):
                 self.com.p[:2] += p.com_pull_position * dt * (est.p_world_com[:2] - self.com.p[:2])
                 self.com.v[:2] += p.com_pull_velocity * dt * (est.v_world_com[:2] - self.com.v[:2])
@@ -254,6 +283,7 @@ class WholeBodyController:
                 self._swing_step(cmd.swing_a_ref, cmd.swing_yaw_ref)
             self.trunk_task.R_world_frame = _yaw_matrix(self._trunk_yaw())
         self.com_task.target_world = self.com.p
+        supports = self._supports(zmp)
 
         self.solver.solve(True)
         self.robot.update_kinematics()
@@ -270,7 +300,7 @@ class WholeBodyController:
         self.ddq += self._acc_alpha * ((dq - self.dq) * (1.0 / dt) - self.ddq)
         self.q, self.dq = q, dq
 
-        ff = self.feedforward.compute(q, dq, self.ddq, self._supports(cmd))
+        ff = self.feedforward.compute(q, dq, self.ddq, supports)
         if self._hold_ticks > 0:
             self._hold_ticks -= 1
         elif self._eps_alpha > 0.0 and self._zmp_input is not None and ff.cop[0] == ff.cop[0]:  # not NaN
@@ -310,14 +340,15 @@ class WholeBodyController:
         self.kv_over_kp = self.kv / self.kp
         self.inv_kp = 1.0 / self.kp
 
-    def _supports(self, cmd: Command | None) -> dict:
-        """Load share of each foot on the ground: the desired ZMP's position between the two foot points."""
+    def _supports(self, zmp: np.ndarray | None) -> dict:
+        """Load share of each foot on the ground: the desired ZMP's (2,) [m] position between the two foot
+        points."""
         if self.swing is not None:
             return {self.swing.other: 1.0}
         pl, pr = self.foot_target[Side.LEFT][:2, 3], self.foot_target[Side.RIGHT][:2, 3]
-        if cmd is None:
+        if zmp is None:
             return {Side.LEFT: 0.5, Side.RIGHT: 0.5}
         dx, dy = pr[0] - pl[0], pr[1] - pl[1]
-        right = ((cmd.zmp[0] - pl[0]) * dx + (cmd.zmp[1] - pl[1]) * dy) / (dx * dx + dy * dy)
+        right = ((zmp[0] - pl[0]) * dx + (zmp[1] - pl[1]) * dy) / (dx * dx + dy * dy)
         right = min(max(right, 0.0), 1.0)
         return {Side.LEFT: 1.0 - right, Side.RIGHT: right}

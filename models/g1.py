@@ -25,7 +25,7 @@ PROFILE = RobotProfile(
                       touchdown_lead_predicted=True,
                       modify_landing=True, modify_landing_deadband=0.01, modify_landing_min_time=0.2,
                       modify_landing_rate=2.0, modify_landing_tread_margin=0.03, shorten_steps=True,
-                      zmp_margin=0.012, transfer_time=0.03),
+                      zmp_margin=0.012, transfer_time=0.03, saturated_lift_off=0.01),
     urdf="g1_description/urdf/g1_29dof_rev_1_0.urdf",
     base_link="pelvis",
     ankle_links=("left_ankle_roll_link", "right_ankle_roll_link"),
@@ -56,7 +56,11 @@ PROFILE = RobotProfile(
     # anchor_time, lift_off_keep_velocity: no joint-target jump at a touchdown or lift-off (the jumps kicked the
     # legs to their torque limits); zmp_compensation_time 5 ms follows the swing leg's share of the ZMP (3 ms
     # swayed with 3 ticks of latency). With these the law's horizon can end at the predicted touchdown.
+    # com_reference_measured, zmp_reference_max_outside 2 cm: after a push the reference COM neither runs off on
+    # its own pendulum nor follows a saturated demand off the soles (with saturated_lift_off: 50 of 64 push cells
+    # against 43).
     wbc=WbcParams(fixed_joints=r"_(shoulder|elbow|wrist)_", ankle_joints=r"^{side}_ankle_",
                   zmp_compensation_measured=1.0, zmp_compensation_time=0.005, com_height_lead_up=1.0,
-                  anchor_time=0.1, lift_off_keep_velocity=True),
+                  anchor_time=0.1, lift_off_keep_velocity=True, com_reference_measured=True,
+                  zmp_reference_max_outside=0.02),
 )

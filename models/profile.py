@@ -58,6 +58,7 @@ class GaitSettings:
     swing_tow_clearance: bool = False  # raise the swing path until the predicted towed foot clears terrain edges
     min_swing_duration: float = 0.2  # [s] a lift-off later than T minus this delays the landing
     lift_off_wait: float = 0.0  # [s] at most this long, lift-off also waits for the leaving foot measured unloaded
+    saturated_lift_off: float = math.inf  # [s] a double support whose law stays saturated this long lifts off at once
     first_step_extra: float = 0.0  # [s] added to the first step's T (narrow soles: the CP reaches the pivot late)
     touchdown_lead: float = 0.0  # [s] the law's horizon ends this long before the swing's T (early touchdown)
     touchdown_lead_predicted: bool = False  # instead: from the towed foot predicted at each lift-off

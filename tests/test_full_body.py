@@ -352,3 +352,29 @@ def test_a_push_beyond_reach_is_caught_by_a_shorter_step(name, force, start, sce
     assert result.completed, result.fall_reason
     shortened = [e for e in result.walker.events if e.kind is EventKind.STEP_SHORTENED]
     assert shortened and all(e.data["new_remaining"] < e.data["old_remaining"] for e in shortened)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("force,start", [((130.0, 0.0, 0.0), 1.65), ((100.0, 0.0, 0.0), 1.85)])
+def test_the_g1_steps_out_of_forward_pushes_its_old_reference_fell_under(force, start, scenarios_dir, tmp_path,
+                                                                          monkeypatch):
+    """13 N s forward early in step 2, 10 N s later: with the G1's profile the walk completes (the first with a
+    LIFT_OFF_SATURATED double support); without `saturated_lift_off`, `com_reference_measured` and
+    `zmp_reference_max_outside` (the profile before them) both fell (the sagittal push sweep)."""
+    import dataclasses
+
+    from controller.types import EventKind
+    from models.robots import PROFILES, ROBOTS
+
+    path = _pushed(scenarios_dir, tmp_path, "g1_flat", start, force, 0.1)
+    result = run_scenario(load(path))
+    assert result.completed, result.fall_reason
+    saturated = [e for e in result.walker.events if e.kind is EventKind.LIFT_OFF_SATURATED]
+    assert bool(saturated) == (force[0] > 100.0)
+    g1 = PROFILES["g1"]
+    before = dataclasses.replace(
+        g1, gait=dataclasses.replace(g1.gait, saturated_lift_off=float("inf")),
+        wbc=dataclasses.replace(g1.wbc, com_reference_measured=False, zmp_reference_max_outside=float("inf")))
+    monkeypatch.setitem(PROFILES, "g1", before)  # the walker's settings
+    monkeypatch.setitem(ROBOTS, "g1", before)  # the plant's whole-body controller
+    assert not run_scenario(load(path)).completed

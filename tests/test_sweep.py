@@ -151,7 +151,8 @@ def test_shipped_sweeps_are_valid():
                       "talos_lateral_push": 18, "talos_step_length": 16, "talos_step_timing": 20,
                       "talos_random_terrain": 100, "g1_random_terrain": 100, "talos_mismatch": 30,
                       "talos_flat_family": 80, "g1_flat_family": 64, "talos_double_support_impulse": 24,
-                      "g1_double_support_impulse": 24, "g1_mismatch": 30, **impulses}
+                      "g1_double_support_impulse": 24, "g1_mismatch": 30, "g1_lateral_impulse_large": 32,
+                      "g1_sagittal_impulse_large": 32, **impulses}
 
 
 # ---- paths and expansion -------------------------------------------------------------------------------

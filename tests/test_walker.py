@@ -2,6 +2,7 @@
 at times read from a calm walk's events."""
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -173,6 +174,16 @@ def test_a_negative_transfer_time_is_refused():
     Walker([], WalkParams(transfer_time=0.0))
 
 
+def test_a_saturated_lift_off_time_that_is_not_positive_is_refused():
+    from controller.gait import Walker
+    from controller.types import WalkParams
+
+    for bad in (0.0, -0.01, math.nan):
+        with pytest.raises(ValueError, match=rf"^saturated_lift_off must be > 0 s, inf for off \(got {bad!r}\)$"):
+            Walker([], WalkParams(saturated_lift_off=bad))
+    Walker([], WalkParams(saturated_lift_off=math.inf))
+
+
 def _consecutive(windows):
     """(this step's window, the previous step's window) for every step after the first."""
     return zip(windows[1:], windows)
@@ -256,3 +267,26 @@ def test_a_lift_off_that_never_comes_is_made_when_overdue(tmp_path, monkeypatch)
     assert overdue[0].text == "lift-off overdue after 1.10 s in double support: lifting without the desired ZMP " \
                               "in the pivot sole"
     assert r.completed
+
+
+def test_a_double_support_whose_law_stays_saturated_lifts_off(calm, tmp_path, monkeypatch):
+    """Held in double support (lift_off_wait 0.3 s), a 10 N s sideways push right after the first landing takes
+    the law's ZMP outside both soles: the lift-off comes on the tick the saturation has lasted saturated_lift_off,
+    with a LIFT_OFF_SATURATED event, not after the wait (read from the trace's zmp_outside)."""
+    landing = calm.walker.landings[0].tick
+    push = {"kind": "push", "start": (landing + 1) * calm.trace.dt, "duration": PUSH_DURATION,
+            "force": [0.0, 10.0, 0.0]}
+    sc = _scenario(tmp_path, 0.8, STEPS, [push])
+    _with_params(monkeypatch, lift_off_wait=0.3, saturated_lift_off=0.01)
+    r = run_scenario(sc)
+    assert r.completed
+    (event,) = [e for e in r.walker.events if e.kind is EventKind.LIFT_OFF_SATURATED]
+    outside = r.trace["zmp_outside"][:, 0]
+    assert np.all(outside[event.tick - 9:event.tick + 1] > 0.0)  # 10 ticks: 0.01 s
+    assert not outside[event.tick - 10] > 0.0
+    assert event.tick - landing < 0.3 / calm.trace.dt  # measured 75 ms
+    assert event.text == "lift-off after 0.07 s in double support: the desired ZMP stayed outside both soles"
+    _with_params(monkeypatch, saturated_lift_off=math.inf)  # off: the double support waits
+    held = run_scenario(sc)
+    assert not [e for e in held.walker.events if e.kind is EventKind.LIFT_OFF_SATURATED]
+    assert single_support_windows(held.walker.events)[1][0] - landing == round(0.3 / calm.trace.dt)
