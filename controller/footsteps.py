@@ -359,7 +359,8 @@ class FootstepAllocator:
                 return x
             break
         x = min(x_pivot + lim.nominal_length, goal_x, self._usable_interval(x_pivot)[1])
-        if x >= floor and self.fits(x):
+        # The goal spot itself is taken even behind the stepping foot: a landing a few mm past it steps back.
+        if (x >= floor or x == goal_x) and self.fits(x):
             return x
         raise FootstepError(f"no foothold within {lim.max_length:.3f} m ahead of the feet at "
                             f"x = {x_pivot:.3f} m (treads too short for the sole, or a rise beyond "

@@ -11,10 +11,11 @@ II-C, III), in the manner of lipm_walking_controller's states.
     SETTLE          run: the capture point to the middle of both soles, the robot to rest
 
 A step lands at T, counted in ticks; a duration extension (sec. II-C) moves T later, a landing-point
-modification moves the landing point, and step timing (`shorten_steps`) moves T earlier when that point would be
-beyond the leg's reach. The law's support polygons are the soles shrunk by `zmp_margin`, and its capture-point
-aim is drawn toward the pivot so that the target is reached `transfer_time` after touchdown. Plant-agnostic: it
-reads an `Estimate` and returns a `Command` each tick; it never integrates the plant.
+modification moves the landing point (with `shift_plan_with_landing`, the later steps with it), and step timing
+(`shorten_steps`) moves T earlier when that point would be beyond the leg's reach. The law's support polygons
+are the soles shrunk by `zmp_margin`, and its capture-point aim is drawn toward the pivot so that the target is
+reached `transfer_time` after touchdown. Plant-agnostic: it reads an `Estimate` and returns a `Command` each tick;
+it never integrates the plant.
 """
 
 from __future__ import annotations
@@ -456,6 +457,8 @@ class Walker:
         z = float(self.ground.height_at(target[0])) if self.ground is not None else float(step.p_world[2])
         new = Footstep(step.side, np.array([target[0], target[1], z]), step.yaw)
         self.steps[self.step_index] = new
+        if p.shift_plan_with_landing:
+            self._shift_plan(step.yaw, new.p_world[:2] - old)
         self.record_event(k, EventKind.LANDING_MODIFIED, foot=step.side.value, old=step.p_world.tolist(),
                           new=new.p_world.tolist())
         self._extension_failed_reported = False  # a later failure in this step is news again
@@ -464,6 +467,23 @@ class Walker:
         ctx.p_landing = self._aim(new, ctx.zeta, ctx.p_pivot)
         zmp, com_acc = self.planner.desired(ctx)
         return zmp, com_acc, region, max(region.signed_distance(zmp), 0.0)
+
+    def _shift_plan(self, yaw: float, delta: np.ndarray) -> None:
+        """Move the steps after the current one by a landing's modification `delta` (x-y) [m]: its component
+        across the heading yaw [rad] always; all of it on ground without edges (along the heading a tread's
+        edges stay where they are). Heights are kept: the ground's height varies along x only."""
+        c, s = math.cos(yaw), math.sin(yaw)
+        edges = self.ground is not None and hasattr(self.ground, "edges_x") and len(self.ground.edges_x()) > 0
+        if edges:
+            lateral = -s * float(delta[0]) + c * float(delta[1])
+            shift = np.array([-s * lateral, c * lateral])
+        else:
+            shift = np.asarray(delta, dtype=float)
+        for i in range(self.step_index + 1, len(self.steps)):
+            step = self.steps[i]
+            p_world = np.asarray(step.p_world, dtype=float).copy()
+            p_world[:2] += shift
+            self.steps[i] = Footstep(step.side, p_world, step.yaw)
 
     def _landing_for_zmp(self, step: Footstep, ctx, remaining_ticks: int, aim: np.ndarray) -> np.ndarray:
         """The landing point [m] (x-y) for which the law, with remaining_ticks left, asks for the ZMP aim [m]."""

@@ -208,6 +208,10 @@ class WalkParams:
     modify_landing_min_time: float = 0.0  # [s] no modification with less time than this left (too late to re-aim)
     modify_landing_rate: float = math.inf  # [m/s] the most the landing point moves per second
     modify_landing_tread_margin: float = 0.0  # [m] a modified sole stays this far inside its tread's edges
+    # the steps after a modified landing move with it: sideways (in that step's heading) always, along the heading
+    # too on ground without edges; the next steps then keep their width and stride instead of pulling the body
+    # back across the push
+    shift_plan_with_landing: bool = False
     # Step timing: when the modified landing is beyond the leg's reach (max_step_length), land sooner, at the
     # latest time (not under modify_landing_min_time left) whose landing is within it: the capture point diverges
     # as e^(zeta t), so a quicker step needs a shorter one.

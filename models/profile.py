@@ -67,6 +67,7 @@ class GaitSettings:
     modify_landing_min_time: float = 0.0  # [s] not with less time than this left
     modify_landing_rate: float = math.inf  # [m/s] the most the landing point moves per second
     modify_landing_tread_margin: float = 0.0  # [m] a modified sole stays this far inside its tread's edges
+    shift_plan_with_landing: bool = False  # the steps after a modified landing move with it (stance width kept)
     zmp_margin: float = 0.0  # [m] the law's support polygons are the soles shrunk by this on every side
     shorten_steps: bool = False  # land sooner when the modified landing is out of reach (step timing)
     cp_offset: bool = False  # aim the law at the periodic-gait capture point toward the next step

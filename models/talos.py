@@ -19,12 +19,15 @@ PROFILE = RobotProfile(
     name="talos",
     steps=StepLimits(nominal_length=0.25, max_length=0.32, max_rise=0.16, edge_margin=0.02,
                      riser_margin=0.02, max_yaw=0.4, max_yaw_in_place=1.2),
+    # shift_plan_with_landing: after a catch step the next steps keep their stride and stance width instead of
+    # stepping back across the push (backward 40 N s held at 4 of 4 onsets, 1 before).
     gait=GaitSettings(reach=0.45, swing_clearance=0.04, landing_by_contact=True, touchdown_depth=0.005,
                       min_swing_duration=0.3, lift_off_wait=0.1, com_filter_rate=50.0, cp_offset=True,
                       touchdown_lead_predicted=True,
                       swing_approach_height=0.03, swing_approach_factor=3.0,
                       modify_landing=True, modify_landing_deadband=0.01, modify_landing_min_time=0.1, modify_landing_rate=5.0,
-                      modify_landing_tread_margin=0.02, shorten_steps=True, swing_tow_clearance=True),
+                      modify_landing_tread_margin=0.02, shorten_steps=True, swing_tow_clearance=True,
+                      shift_plan_with_landing=True),
     urdf="talos_data/robots/talos_reduced_box.urdf",
     base_link="base_link",
     ankle_links=("leg_left_6_link", "leg_right_6_link"),

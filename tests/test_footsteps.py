@@ -90,6 +90,24 @@ def test_online_allocation_uses_the_actual_feet():
     assert alloc.decided == [first, second]
 
 
+def test_a_foot_that_landed_past_the_goal_steps_back_onto_it():
+    """The last level step fell 0.4 mm short of the goal and the foot landed 7 mm past it (a full-body landing):
+    the other foot joins the goal, then this one steps back the 7 mm to its goal spot, and the walk is done (it
+    used to raise: the goal lay behind the stepping foot)."""
+    alloc = FootstepAllocator(Terrain("flat"), TALOS_SOLE, TALOS_LIMITS, (2.0, 0.0))
+    feet = {Side.LEFT: np.array([1.7496, 0.085, 0.0]), Side.RIGHT: np.array([1.55, -0.085, 0.0])}
+    right = alloc.next_step(feet, Side.LEFT)
+    assert right.p_world[0] == pytest.approx(1.7496 + TALOS_LIMITS.nominal_length)  # 0.4 mm short of the goal
+    feet[Side.RIGHT] = np.array([2.007, -0.085, 0.0])
+    left = alloc.next_step(feet, Side.RIGHT)
+    np.testing.assert_allclose(left.p_world, [2.0, 0.085, 0.0])
+    feet[Side.LEFT] = np.array([1.9998, 0.085, 0.0])
+    back = alloc.next_step(feet, Side.LEFT)
+    np.testing.assert_allclose(back.p_world, [2.0, -0.085, 0.0])
+    feet[Side.RIGHT] = back.p_world.copy()
+    assert alloc.next_step(feet, Side.RIGHT) is None
+
+
 def _pm_goal(tmp_path, terrain, goal, z0=0.0, T=0.6):
     data = {"robot": "point-mass", "initial": {"com": [0.0, 0.0, 0.3 + z0], "left_foot": [0.0, 0.05, z0],
                                                "right_foot": [0.0, -0.05, z0]},

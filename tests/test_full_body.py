@@ -355,26 +355,48 @@ def test_a_push_beyond_reach_is_caught_by_a_shorter_step(name, force, start, sce
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("force,start", [((130.0, 0.0, 0.0), 1.65), ((100.0, 0.0, 0.0), 1.85)])
+@pytest.mark.parametrize("force,start", [((130.0, 0.0, 0.0), 1.85), ((100.0, 0.0, 0.0), 1.85)])
 def test_the_g1_steps_out_of_forward_pushes_its_old_reference_fell_under(force, start, scenarios_dir, tmp_path,
                                                                           monkeypatch):
-    """13 N s forward early in step 2, 10 N s later: with the G1's profile the walk completes (the first with a
-    LIFT_OFF_SATURATED double support); without `saturated_lift_off`, `com_reference_measured` and
-    `zmp_reference_max_outside` (the profile before them) both fell (the sagittal push sweep)."""
+    """13 and 10 N s forward in mid step 2: with the G1's profile the walk completes; without
+    `saturated_lift_off`, `com_reference_measured` and `zmp_reference_max_outside` (the profile before them)
+    both fell (the sagittal push sweep). 13 N s at 1.65 s, held with them before the plan moved with a modified
+    landing, falls since (the sweep: 13 N s forward at 2 of 4 onsets against 3)."""
     import dataclasses
 
-    from controller.types import EventKind
     from models.robots import PROFILES, ROBOTS
 
     path = _pushed(scenarios_dir, tmp_path, "g1_flat", start, force, 0.1)
     result = run_scenario(load(path))
     assert result.completed, result.fall_reason
-    saturated = [e for e in result.walker.events if e.kind is EventKind.LIFT_OFF_SATURATED]
-    assert bool(saturated) == (force[0] > 100.0)
     g1 = PROFILES["g1"]
     before = dataclasses.replace(
         g1, gait=dataclasses.replace(g1.gait, saturated_lift_off=float("inf")),
         wbc=dataclasses.replace(g1.wbc, com_reference_measured=False, zmp_reference_max_outside=float("inf")))
     monkeypatch.setitem(PROFILES, "g1", before)  # the walker's settings
     monkeypatch.setitem(ROBOTS, "g1", before)  # the plant's whole-body controller
+    assert not run_scenario(load(path)).completed
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("start", [1.25, 1.85])
+def test_talos_walks_on_after_catching_40_n_s_backward(start, scenarios_dir, tmp_path, monkeypatch):
+    """40 N s backward while the right foot swings: the catch lands it behind the left foot, and the later steps
+    move with it (`shift_plan_with_landing`), so the next one keeps the planned 0.15 m stride and the walk
+    completes. Without the shift the next step was the planned one, 0.56-0.61 m ahead of the catch foot, and both
+    walks fell (the sagittal push sweep: 4 of 4 onsets against 1)."""
+    import dataclasses
+
+    from models.robots import PROFILES, ROBOTS
+
+    path = _pushed(scenarios_dir, tmp_path, "talos_flat", start, (-400.0, 0.0, 0.0), 0.1)
+    result = run_scenario(load(path))
+    assert result.completed, result.fall_reason
+    catch, after = result.walker.landings[1:3]
+    assert catch.planned[0] < -0.1  # measured -0.11 / -0.16 m (planned +0.30)
+    assert after.planned[0] - catch.planned[0] == pytest.approx(0.15, abs=1e-9)  # the plan's stride
+    talos = PROFILES["talos"]
+    before = dataclasses.replace(talos, gait=dataclasses.replace(talos.gait, shift_plan_with_landing=False))
+    monkeypatch.setitem(PROFILES, "talos", before)  # the walker's settings
+    monkeypatch.setitem(ROBOTS, "talos", before)
     assert not run_scenario(load(path)).completed

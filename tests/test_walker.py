@@ -9,7 +9,9 @@ import pytest
 
 from conftest import max_desired_zmp_outside, mid_single_support_tick, single_support_windows
 from controller.support import Side, SupportRegion
-from controller.types import EventKind, Phase
+from controller.gait import Walker
+from controller.types import EventKind, Footstep, Phase, WalkParams
+from models.terrain import Terrain
 from tools.loop import run_scenario
 from tools.scenario import parse
 
@@ -290,3 +292,36 @@ def test_a_double_support_whose_law_stays_saturated_lifts_off(calm, tmp_path, mo
     held = run_scenario(sc)
     assert not [e for e in held.walker.events if e.kind is EventKind.LIFT_OFF_SATURATED]
     assert single_support_windows(held.walker.events)[1][0] - landing == round(0.3 / calm.trace.dt)
+
+
+def test_a_modified_landing_moves_the_rest_of_the_plan_with_it(calm, tmp_path, monkeypatch):
+    """The push above with shift_plan_with_landing: every later planned landing is its plan moved by the
+    modification (flat ground: all of it), so the walk keeps its stance width, and it completes."""
+    k0 = _centred_push_tick(calm, 2)
+    sc = _scenario(tmp_path, 0.8, STEPS, [_push(k0, calm.trace.dt, -20.0)])
+    _with_params(monkeypatch, shift_plan_with_landing=True)
+    r = run_scenario(sc)
+    assert r.completed
+    move = r.walker.landings[1].planned[:2] - np.array(STEPS[1]["at"][:2])
+    assert move[1] < -0.05
+    for landing, step in zip(r.walker.landings[2:], STEPS[2:]):
+        np.testing.assert_allclose(landing.planned[:2], np.array(step["at"][:2]) + move, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("yaw, moved", [(0.0, [0.0, -0.1]), (0.5 * math.pi, [0.05, 0.0])])
+def test_on_ground_with_edges_the_plan_moves_only_across_the_heading(yaw, moved):
+    """Stairs: a tread's edges stay where they are, so only the modification's component across the step's
+    heading yaw [rad] moves the later steps (heights kept); the step being modified is not touched."""
+    steps = [Footstep(Side.LEFT, np.array([0.1, 0.1, 0.0]), yaw), Footstep(Side.RIGHT, np.array([0.4, -0.1, 0.1]), yaw),
+             Footstep(Side.LEFT, np.array([0.7, 0.1, 0.2]), yaw)]
+    stairs = Terrain(kind="stairs", start=0.25, rise=0.1, run=0.3, count=2)
+    walker = Walker(steps, WalkParams(shift_plan_with_landing=True), ground=stairs)
+    walker._shift_plan(yaw, np.array([0.05, -0.1]))
+    np.testing.assert_array_equal(walker.steps[0].p_world, steps[0].p_world)
+    for before, after in zip(steps[1:], walker.steps[1:]):
+        np.testing.assert_allclose(after.p_world, before.p_world + np.array(moved + [0.0]), rtol=0, atol=1e-15)
+        assert (after.side, after.yaw) == (before.side, before.yaw)
+    flat = Walker(steps, WalkParams(shift_plan_with_landing=True), ground=Terrain("flat"))
+    flat._shift_plan(yaw, np.array([0.05, -0.1]))
+    np.testing.assert_allclose(flat.steps[2].p_world, steps[2].p_world + np.array([0.05, -0.1, 0.0]), rtol=0,
+                               atol=1e-15)
