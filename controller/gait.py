@@ -61,6 +61,8 @@ class Walker:
             raise ValueError(f"saturated_lift_off must be > 0 s, inf for off (got {params.saturated_lift_off!r})")
         self.planner = planner if planner is not None else FootGuidedPlanner()
         self.ground = ground
+        # along a walk's heading the plan moves with a modified landing only where no tread edge is in the way
+        self._ground_has_edges = ground is not None and hasattr(ground, "edges_x") and len(ground.edges_x()) > 0
         self.gravity = gravity
         self.events: list[Event] = []
         self.landings: list[Landing] = []
@@ -169,14 +171,14 @@ class Walker:
     def _run_double_support(self, k: int, est: Estimate) -> Command:
         p = self.params
         t_law = time.perf_counter_ns()
-        ctx, zmp, com_acc, region, pivot_sole = self._law(k, est, both_feet=True)
+        ctx, zmp, com_acc, region, pivot_sole, outside = self._law(k, est, both_feet=True)
         # A step whose capture-point target lies in the double-support hull (a short step beside the swing foot)
         # can hold the law's ZMP at the capture point, off the pivot sole, for ever: past the most a step may be
         # lengthened the swing foot lifts off anyway and the single-support law takes over.
         overdue = (self._landing_tick - self._step_start_tick) * p.dt > p.step_duration + p.max_extension
         # Only a planner that times and places its steps (`extends`) can catch the capture point by lifting off.
         self._saturated_ds_ticks = self._saturated_ds_ticks + 1 if (
-            self.planner.extends and region.signed_distance(zmp) > p.modify_landing_deadband) else 0
+            self.planner.extends and outside > p.modify_landing_deadband) else 0
         saturated = self._saturated_ds_ticks * p.dt >= p.saturated_lift_off
         if overdue or saturated or (pivot_sole.contains(zmp) and self.planner.may_lift_off(ctx, pivot_sole)
                                     and self._unloaded(k, est)):
@@ -229,7 +231,7 @@ class Walker:
 
     def _run_single_support(self, k: int, est: Estimate) -> Command:
         t_law = time.perf_counter_ns()
-        ctx, zmp, com_acc, region, _ = self._law(k, est, both_feet=False)
+        ctx, zmp, com_acc, region, _, _ = self._law(k, est, both_feet=False)
         command = self._command(k, est, zmp, com_acc, ctx.zeta, region)
         t_swing = time.perf_counter_ns()
         self.tick_ns["law"] = t_swing - t_law
@@ -315,7 +317,8 @@ class Walker:
     # ---- the law, shared by both stepping phases ------------------------------------------------------
     def _law(self, k: int, est: Estimate, both_feet: bool):
         """The planner's desired ZMP over the region in force, after any duration extension or landing-point
-        modification: (context, zmp (2,), com_acc (2,), region, pivot sole)."""
+        modification: (context, zmp (2,), com_acc (2,), region, pivot sole, how far [m] the zmp lies outside
+        the region, <= 0 inside)."""
         step = self.current_step
         pivot = step.side.other
         p_pivot = est.p_world_foot[pivot]
@@ -334,7 +337,7 @@ class Walker:
         self.max_zmp_outside_support = max(self.max_zmp_outside_support, outside)
         if outside > 0.0:
             self.saturated_ticks += 1
-        return ctx, zmp, com_acc, region, pivot_sole
+        return ctx, zmp, com_acc, region, pivot_sole, outside
 
     def _command(self, k: int, est: Estimate, zmp, com_acc, zeta: float, region: SupportRegion) -> Command:
         step = self.current_step
@@ -473,8 +476,7 @@ class Walker:
         across the heading yaw [rad] always; all of it on ground without edges (along the heading a tread's
         edges stay where they are). Heights are kept: the ground's height varies along x only."""
         c, s = math.cos(yaw), math.sin(yaw)
-        edges = self.ground is not None and hasattr(self.ground, "edges_x") and len(self.ground.edges_x()) > 0
-        if edges:
+        if self._ground_has_edges:
             lateral = -s * float(delta[0]) + c * float(delta[1])
             shift = np.array([-s * lateral, c * lateral])
         else:

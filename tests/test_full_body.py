@@ -51,6 +51,20 @@ def _pushed(scenarios_dir, tmp_path, name: str, start: float, force, duration: f
     return path
 
 
+def _with_profile(monkeypatch, robot: str, gait: dict | None = None, wbc: dict | None = None) -> None:
+    """Run the next scenarios of `robot` with these GaitSettings / WbcParams fields changed. Both registries hold
+    the profile: PROFILES gives the walker its settings, ROBOTS builds the plant's whole-body controller."""
+    import dataclasses
+
+    from models.robots import PROFILES, ROBOTS
+
+    profile = PROFILES[robot]
+    changed = dataclasses.replace(profile, gait=dataclasses.replace(profile.gait, **(gait or {})),
+                                  wbc=dataclasses.replace(profile.wbc, **(wbc or {})))
+    monkeypatch.setitem(PROFILES, robot, changed)
+    monkeypatch.setitem(ROBOTS, robot, changed)
+
+
 def _check_walk(summary: dict, landing_tolerance: float, zmp_mean: float) -> None:
     assert summary["completed"], summary["fall_reason"]
     assert summary["steps_landed"] == summary["steps_planned"]
@@ -362,19 +376,11 @@ def test_the_g1_steps_out_of_forward_pushes_its_old_reference_fell_under(force, 
     `saturated_lift_off`, `com_reference_measured` and `zmp_reference_max_outside` (the profile before them)
     both fell (the sagittal push sweep). 13 N s at 1.65 s, held with them before the plan moved with a modified
     landing, falls since (the sweep: 13 N s forward at 2 of 4 onsets against 3)."""
-    import dataclasses
-
-    from models.robots import PROFILES, ROBOTS
-
     path = _pushed(scenarios_dir, tmp_path, "g1_flat", start, force, 0.1)
     result = run_scenario(load(path))
     assert result.completed, result.fall_reason
-    g1 = PROFILES["g1"]
-    before = dataclasses.replace(
-        g1, gait=dataclasses.replace(g1.gait, saturated_lift_off=float("inf")),
-        wbc=dataclasses.replace(g1.wbc, com_reference_measured=False, zmp_reference_max_outside=float("inf")))
-    monkeypatch.setitem(PROFILES, "g1", before)  # the walker's settings
-    monkeypatch.setitem(ROBOTS, "g1", before)  # the plant's whole-body controller
+    _with_profile(monkeypatch, "g1", gait={"saturated_lift_off": float("inf")},
+                  wbc={"com_reference_measured": False, "zmp_reference_max_outside": float("inf")})
     assert not run_scenario(load(path)).completed
 
 
@@ -385,18 +391,11 @@ def test_talos_walks_on_after_catching_40_n_s_backward(start, scenarios_dir, tmp
     move with it (`shift_plan_with_landing`), so the next one keeps the planned 0.15 m stride and the walk
     completes. Without the shift the next step was the planned one, 0.56-0.61 m ahead of the catch foot, and both
     walks fell (the sagittal push sweep: 4 of 4 onsets against 1)."""
-    import dataclasses
-
-    from models.robots import PROFILES, ROBOTS
-
     path = _pushed(scenarios_dir, tmp_path, "talos_flat", start, (-400.0, 0.0, 0.0), 0.1)
     result = run_scenario(load(path))
     assert result.completed, result.fall_reason
     catch, after = result.walker.landings[1:3]
     assert catch.planned[0] < -0.1  # measured -0.11 / -0.16 m (planned +0.30)
     assert after.planned[0] - catch.planned[0] == pytest.approx(0.15, abs=1e-9)  # the plan's stride
-    talos = PROFILES["talos"]
-    before = dataclasses.replace(talos, gait=dataclasses.replace(talos.gait, shift_plan_with_landing=False))
-    monkeypatch.setitem(PROFILES, "talos", before)  # the walker's settings
-    monkeypatch.setitem(ROBOTS, "talos", before)
+    _with_profile(monkeypatch, "talos", gait={"shift_plan_with_landing": False})
     assert not run_scenario(load(path)).completed
