@@ -4,7 +4,9 @@ II-C, III), in the manner of lipm_walking_controller's states.
     DOUBLE_SUPPORT  enter: decide the step (online allocation)   run: the planner's desired ZMP travels into the
                     pivot sole; once it is inside (and, with `lift_off_wait`, the leaving foot is measured
                     unloaded), past T + max_extension (overdue), or once it has stayed outside both soles
-                    for `saturated_lift_off` (a push), the swing foot lifts off (t + T_L) -> SINGLE_SUPPORT
+                    for `saturated_lift_off` (a push), the swing foot lifts off (t + T_L) -> SINGLE_SUPPORT;
+                    a lift-off that comes late delays the landing, to keep `min_swing_duration` and a swing
+                    no faster than `max_swing_speed` over its path
     SINGLE_SUPPORT  enter: a tractor on a new swing path          run: the law over the pivot sole, the tractor
                     tows the foot; touchdown (or T, on a plant without contact sensing) -> leave: record the
                     landing -> DOUBLE_SUPPORT, or SETTLE when the plan is done
@@ -57,6 +59,8 @@ class Walker:
                                    params.sole.heel_to_point - m)
         if not (math.isfinite(params.transfer_time) and params.transfer_time >= 0.0):
             raise ValueError(f"transfer_time must be finite and >= 0 s (got {params.transfer_time!r})")
+        if not params.max_swing_speed > 0.0:  # also NaN
+            raise ValueError(f"max_swing_speed must be > 0 m/s, inf for off (got {params.max_swing_speed!r})")
         if not params.saturated_lift_off > 0.0:  # also NaN
             raise ValueError(f"saturated_lift_off must be > 0 s, inf for off (got {params.saturated_lift_off!r})")
         self.planner = planner if planner is not None else FootGuidedPlanner()
@@ -189,9 +193,9 @@ class Walker:
             self._saturated_ds_ticks = 0
             self._switch(k, est, Phase.SINGLE_SUPPORT)
             region = pivot_sole
-        elif self._landing_tick - k <= self._ticks(p.min_swing_duration):
+        elif self._landing_tick - k <= (shortest := self._shortest_swing_ticks(est)):
             # The ZMP has not reached the pivot sole in time: keep a minimum swing by delaying the landing.
-            self._landing_tick = k + self._ticks(p.min_swing_duration) + 1
+            self._landing_tick = k + shortest + 1
         command = self._command(k, est, zmp, com_acc, ctx.zeta, region)
         t_swing = time.perf_counter_ns()
         self.tick_ns["law"] = t_swing - t_law
@@ -205,6 +209,20 @@ class Walker:
             command.swing_a_ref = np.zeros(3)
         self.tick_ns["swing"] = time.perf_counter_ns() - t_swing
         return command
+
+    def _shortest_swing_ticks(self, est: Estimate) -> int:
+        """The shortest swing [ticks]: min_swing_duration, and the swing path's length at max_swing_speed. Before
+        the path exists its length is taken as the horizontal distance plus the height change and a rise to the
+        clearance and back (within 3 % of the paths built on flat ground, measured on the flat family's walks)."""
+        p = self.params
+        ticks = self._ticks(p.min_swing_duration)
+        if math.isinf(p.max_swing_speed):
+            return ticks
+        step = self.current_step
+        foot, land = est.p_world_foot[step.side], step.p_world
+        length = (math.hypot(float(land[0] - foot[0]), float(land[1] - foot[1])) + abs(float(land[2] - foot[2]))
+                  + 2.0 * p.swing_clearance)
+        return max(ticks, int(math.ceil(length / (p.max_swing_speed * p.dt))))
 
     def _unloaded(self, k: int, est: Estimate) -> bool:
         """The foot about to lift carries no weight any more (its measured contact is off), or `lift_off_wait` [s]

@@ -191,6 +191,10 @@ class WalkParams:
     settle_rate: float = 3.0  # [1/s] capture-point convergence rate at rest
     landing_by_contact: bool = False  # full body: touchdown (contact) ends the step, not the clock
     min_swing_duration: float = 0.2  # [s] a lift-off later than T - this delays the landing
+    # [m/s] and so does one that leaves less than (swing path length) / this for the swing: a late lift-off on a
+    # long step otherwise has the foot towed several times faster than in any step that lands where it aims
+    # (inf: off)
+    max_swing_speed: float = math.inf
     # [s] up to this long after a touchdown, lift-off also waits until the foot that leaves is measured unloaded
     # (its contact off): the desired ZMP on the pivot sole does not yet mean the weight is there (0: off)
     lift_off_wait: float = 0.0

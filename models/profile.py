@@ -57,6 +57,7 @@ class GaitSettings:
     swing_approach_factor: float = 1.0  # ... is crossed this many times slower in the tractor's s (1: off)
     swing_tow_clearance: bool = False  # raise the swing path until the predicted towed foot clears terrain edges
     min_swing_duration: float = 0.2  # [s] a lift-off later than T minus this delays the landing
+    max_swing_speed: float = math.inf  # [m/s] as does one leaving less than the swing path's length / this
     lift_off_wait: float = 0.0  # [s] at most this long, lift-off also waits for the leaving foot measured unloaded
     saturated_lift_off: float = math.inf  # [s] a double support whose law stays saturated this long lifts off at once
     first_step_extra: float = 0.0  # [s] added to the first step's T (narrow soles: the CP reaches the pivot late)

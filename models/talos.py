@@ -19,6 +19,10 @@ PROFILE = RobotProfile(
     name="talos",
     steps=StepLimits(nominal_length=0.25, max_length=0.32, max_rise=0.16, edge_margin=0.02,
                      riser_margin=0.02, max_yaw=0.4, max_yaw_in_place=1.2),
+    # transfer_time 0.02 s (as the G1's): the law's aim allows for the load transfer after touchdown (push cells 55
+    # of 64 against 50, double-support pushes 23 of 24 against 19); with it, max_swing_speed 1.2 m/s: a lift-off
+    # late in a fast step no longer leaves a 0.3 s swing for 0.5 m, towed at up to 5 m/s and landing 0.1 m past
+    # its point (flat family 79 of 80; 77 with transfer_time alone, 78 with neither).
     # shift_plan_with_landing: after a catch step the next steps keep their stride and stance width instead of
     # stepping back across the push (backward 40 N s held at 4 of 4 onsets, 1 before).
     gait=GaitSettings(reach=0.45, swing_clearance=0.04, landing_by_contact=True, touchdown_depth=0.005,
@@ -27,7 +31,7 @@ PROFILE = RobotProfile(
                       swing_approach_height=0.03, swing_approach_factor=3.0,
                       modify_landing=True, modify_landing_deadband=0.01, modify_landing_min_time=0.1, modify_landing_rate=5.0,
                       modify_landing_tread_margin=0.02, shorten_steps=True, swing_tow_clearance=True,
-                      shift_plan_with_landing=True),
+                      shift_plan_with_landing=True, max_swing_speed=1.2, transfer_time=0.02),
     urdf="talos_data/robots/talos_reduced_box.urdf",
     base_link="base_link",
     ankle_links=("leg_left_6_link", "leg_right_6_link"),

@@ -84,8 +84,8 @@ def talos_smoke(tmp_path_factory, scenarios_dir):
 def test_talos_walks_four_steps(talos_smoke):
     code, out, summary = talos_smoke
     assert code == 0
-    # measured: landings <= 5.5e-5 m off, single-support ZMP tracking mean 2.8 mm
-    _check_walk(summary, landing_tolerance=1e-4, zmp_mean=0.004)
+    # measured: landings <= 4.8e-5 m off, single-support ZMP tracking mean 1.8 mm (2.8 before transfer_time)
+    _check_walk(summary, landing_tolerance=1e-4, zmp_mean=0.0025)
     assert set(summary["tick_us"]) == set(STAGES) | {"ik", "feedforward"}
     assert summary["settle_time"] > 0
     for phase in ("single_support", "double_support"):
@@ -151,9 +151,9 @@ def flat_walks(scenarios_dir):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name,zmp_mean", [("talos_flat", 0.003), ("g1_flat", 0.0045)])  # measured 2.2, 3.9 mm
+@pytest.mark.parametrize("name,zmp_mean", [("talos_flat", 0.0025), ("g1_flat", 0.0045)])  # measured 1.7, 3.9 mm
 def test_ten_step_flat_walk(name, zmp_mean, flat_walks):
-    # measured: landings <= 3.3e-5 m (TALOS), 2.2e-4 m (G1) off (issue 3 asks 1.5 cm)
+    # measured: landings <= 4.8e-5 m (TALOS), 2.2e-4 m (G1) off (issue 3 asks 1.5 cm)
     _check_walk(flat_walks(name), landing_tolerance=3e-4, zmp_mean=zmp_mean)
 
 
@@ -234,10 +234,31 @@ def test_talos_walks_fast_steps(tmp_path, step_length, goal):
     walk = {"step_duration": 0.6, "step_length": step_length, "goal": goal}
     r = run_scenario(parse({"name": "fast", "robot": "talos", "walk": walk}, tmp_path / "fast.toml"))
     assert r.completed, r.fall_reason
-    # measured 0 / 0 / 1: one toe or heel box touch on the 0.3 m diagonal walk since lift-off waits for the
-    # leaving foot to unload (0 before)
-    assert r.plant.mj.edge_contacts <= (1 if step_length == 0.3 else 0)
-    assert max(l.error for l in r.walker.landings) < 0.05  # measured 6.6 / 0.2 / 40.4 mm
+    # measured 1 / 0 / 0: one toe or heel box touch on the 0.25 m forward walk since transfer_time (0 / 0 / 1 before)
+    assert r.plant.mj.edge_contacts <= (1 if step_length == 0.25 else 0)
+    assert max(l.error for l in r.walker.landings) < 0.035  # measured 30.7 / 0.2 / 22.2 mm (6.6 / 0.2 / 40.4 before)
+
+
+@pytest.mark.slow
+def test_talos_swings_no_faster_than_its_max_swing_speed(tmp_path, monkeypatch):
+    """0.25 m steps at T 0.6 s: a lift-off late in a step used to leave min_swing_duration (0.3 s) for a 0.57 m
+    swing, the foot was towed at ~2 m/s on average (~5 m/s at its fastest), landed 0.1 m past its point and the
+    walk stopped. With max_swing_speed it completes, every swing at most that speed over its path (within the
+    path-length estimate's 5 %)."""
+    from controller.types import EventKind
+    from conftest import single_support_windows
+
+    walk = {"step_duration": 0.6, "step_length": 0.25, "goal": [2.0, 0.0]}
+    sc = parse({"name": "fast", "robot": "talos", "walk": walk}, tmp_path / "fast.toml")
+    r = run_scenario(sc)
+    assert r.completed, r.fall_reason
+    paths = [np.asarray(e.data["path"]) for e in r.walker.events if e.kind is EventKind.LIFT_OFF]
+    speed = r.walker.params.max_swing_speed
+    for path, (lift, land) in zip(paths, single_support_windows(r.walker.events)):
+        length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+        assert length / ((land - lift) * sc.dt) < 1.05 * speed, (lift, land, length)
+    _with_profile(monkeypatch, "talos", gait={"max_swing_speed": float("inf")})
+    assert not run_scenario(sc).completed
 
 
 def test_same_scenario_same_result(scenarios_dir):
@@ -296,11 +317,11 @@ def test_a_negative_anchor_time_is_refused():
 
 def test_talos_reports_the_capture_point_error_at_touchdown_and_at_the_law_horizon(talos_smoke):
     """The law's own target against the capture point at touchdown and at the end of the law's horizon (the
-    touchdown predicted from the towed foot at lift-off): measured 2.9 / 1.8 mm max, touchdowns at 0.24 m/s (with
+    touchdown predicted from the towed foot at lift-off): measured 2.2 / 1.9 mm max, touchdowns at 0.25 m/s (with
     the plain arc-length tractor and a fixed 10 ms lead: 9.3 / 7.0 mm, 0.39 m/s)."""
     summary = talos_smoke[2]
     at_touchdown, at_horizon = summary["cp_target_error"], summary["cp_target_error_scheduled"]
-    assert 0.0 < at_horizon["max"] < 0.0025 and 0.0 < at_touchdown["max"] < 0.004
+    assert 0.0 < at_horizon["max"] < 0.0025 and 0.0 < at_touchdown["max"] < 0.003
     assert len([l for l in summary["landings"] if "cp_target_error" in l]) == summary["steps_landed"]
     assert 0.15 < summary["touchdown_speed"]["max"] < 0.3
 
@@ -326,7 +347,7 @@ def test_talos_lifts_a_foot_only_once_it_carries_no_weight(scenarios_dir):
         force = result.trace["force_left" if lift.data["foot"] == "left" else "force_right"][lift.tick - 1, 2]
         assert force < threshold or lift.tick - touchdown >= wait_ticks, (lift.tick, touchdown, force)
         waited.append(lift.tick - touchdown)
-    assert max(waited) > 0  # measured: 53, 5, 32 ticks after the touchdowns (all under the 100-tick bound)
+    assert max(waited) > 0  # measured: 81, 100, 95 ticks after the touchdowns (one at the 100-tick bound)
 
 
 @pytest.mark.slow

@@ -247,6 +247,30 @@ def test_a_zmp_margin_that_leaves_no_sole_is_refused():
     Walker([], WalkParams(zmp_margin=0.029))
 
 
+def test_a_late_lift_off_keeps_the_swing_under_max_swing_speed(tmp_path, monkeypatch):
+    """Lift-off held 0.65 s into 0.8 s steps (lift_off_wait; the point mass never unloads a foot): the landing
+    is delayed to min_swing_duration after the lift-off, or with max_swing_speed to (swing distance +
+    2 clearance) / max_swing_speed, to the tick."""
+    sc = _scenario(tmp_path, 0.8, STEPS[:3])
+    _with_params(monkeypatch, lift_off_wait=0.65)
+    short = single_support_windows(run_scenario(sc).walker.events)
+    assert [b - a for a, b in short] == [200] * 3  # min_swing_duration 0.2 s
+    _with_params(monkeypatch, lift_off_wait=0.65, max_swing_speed=0.5)
+    r = run_scenario(sc)
+    assert r.completed
+    for (lift, land), step in zip(single_support_windows(r.walker.events), STEPS):
+        start = r.trace.foot(Side(step["foot"]))[lift]
+        length = math.hypot(step["at"][0] - start[0], step["at"][1] - start[1]) + 2 * r.walker.params.swing_clearance
+        assert land - lift == math.ceil(length / (0.5 * sc.dt)), (lift, land)
+
+
+def test_max_swing_speed_must_be_positive():
+    with pytest.raises(ValueError, match=r"^max_swing_speed must be > 0 m/s, inf for off \(got 0\.0\)$"):
+        Walker([], WalkParams(max_swing_speed=0.0))
+    with pytest.raises(ValueError, match=r"^max_swing_speed must be > 0 m/s, inf for off \(got nan\)$"):
+        Walker([], WalkParams(max_swing_speed=math.nan))
+
+
 def test_a_lift_off_that_never_comes_is_made_when_overdue(tmp_path, monkeypatch):
     """A planner that never allows the lift-off (a step whose target holds the law's ZMP off the pivot sole,
     measured on a G1 turning walk): past T plus max_extension in double support (counted from T -
