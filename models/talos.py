@@ -23,9 +23,12 @@ PROFILE = RobotProfile(
     # of 64 against 50, double-support pushes 23 of 24 against 19); with it, max_swing_speed 1.2 m/s: a lift-off
     # late in a fast step no longer leaves a 0.3 s swing for 0.5 m, towed at up to 5 m/s and landing 0.1 m past
     # its point (flat family 79 of 80; 77 with transfer_time alone, 78 with neither).
+    # touchdown_depth 2 mm (5 before): the leg no longer presses the landing foot 5 mm into the ground, so the load
+    # does not bounce between the feet (CP at touchdown p95 1.2-6.6 mm on the scenes, 1.4-7.2 before; 0 mm lands
+    # 9-13 ms late).
     # shift_plan_with_landing: after a catch step the next steps keep their stride and stance width instead of
-    # stepping back across the push (backward 40 N s held at 4 of 4 onsets, 1 before).
-    gait=GaitSettings(reach=0.45, swing_clearance=0.04, landing_by_contact=True, touchdown_depth=0.005,
+    # stepping back across the push (backward 40 N s held at 3 of 4 onsets, 1 before).
+    gait=GaitSettings(reach=0.45, swing_clearance=0.04, landing_by_contact=True, touchdown_depth=0.002,
                       min_swing_duration=0.3, lift_off_wait=0.1, com_filter_rate=50.0, cp_offset=True,
                       touchdown_lead_predicted=True,
                       swing_approach_height=0.03, swing_approach_factor=3.0,

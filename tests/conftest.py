@@ -41,6 +41,14 @@ def walk_terrain(path: Path, out: Path, max_landing_error: float = 0.02) -> dict
     return summary
 
 
+def check_the_laws_promise(summary: dict, ss_p95: float = 0.020) -> None:
+    """Issue 9's tracking targets on a full-body walk's summary: the capture point at touchdown within 10 mm of
+    the law's own target (p95 over the landings) and the single-support |desired ZMP - measured COP| p95 within
+    ss_p95 [m] (20 mm)."""
+    assert summary["cp_target_error"]["p95"] <= 0.010, summary["cp_target_error"]
+    assert summary["zmp_tracking"]["single_support"]["p95"] <= ss_p95, summary["zmp_tracking"]
+
+
 def single_support_windows(events) -> list[tuple[int, int]]:
     """(lift-off tick, landing tick) of every step of a run, read from its events (LIFT_OFF, then LANDING)."""
     from controller.types import EventKind

@@ -7,11 +7,12 @@ since a trailing foot keeps `riser_margin` from a riser going up (its toe box us
 
 import pytest
 
-from conftest import walk_terrain
+from conftest import check_the_laws_promise, walk_terrain
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["stairs_3cm", "stairs_3cm_down", "blocks", "stairs_10cm"])
 def test_talos_walks_the_terrain_scene(tmp_path, scenarios_dir, name):
     # measured: landings <= 1.3e-4 m off their allocated points (stairs_10cm), <= 8e-5 m on the others
-    walk_terrain(scenarios_dir / f"{name}.toml", tmp_path / name, max_landing_error=1e-3)
+    summary = walk_terrain(scenarios_dir / f"{name}.toml", tmp_path / name, max_landing_error=1e-3)
+    check_the_laws_promise(summary)
