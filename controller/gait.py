@@ -5,8 +5,8 @@ II-C, III), in the manner of lipm_walking_controller's states.
                     pivot sole; once it is inside (and, with `lift_off_wait`, the leaving foot is measured
                     unloaded), past T + max_extension (overdue), or once it has stayed outside both soles
                     for `saturated_lift_off` (a push), the swing foot lifts off (t + T_L) -> SINGLE_SUPPORT;
-                    a lift-off that comes late delays the landing, to keep `min_swing_duration` and a swing
-                    no faster than `max_swing_speed` over its path
+                    a lift-off that comes late delays the landing, to keep `min_swing_duration` and, for the
+                    path known at lift-off, a swing no faster than `max_swing_speed`
     SINGLE_SUPPORT  enter: a tractor on a new swing path          run: the law over the pivot sole, the tractor
                     tows the foot; touchdown (or T, on a plant without contact sensing) -> leave: record the
                     landing -> DOUBLE_SUPPORT, or SETTLE when the plan is done
@@ -194,7 +194,8 @@ class Walker:
             self._switch(k, est, Phase.SINGLE_SUPPORT)
             region = pivot_sole
         elif self._landing_tick - k <= (shortest := self._shortest_swing_ticks(est)):
-            # The ZMP has not reached the pivot sole in time: keep a minimum swing by delaying the landing.
+            # The ZMP has not reached the pivot sole in time: keep a minimum swing (time, and speed over the
+            # swing's length) by delaying the landing.
             self._landing_tick = k + shortest + 1
         command = self._command(k, est, zmp, com_acc, ctx.zeta, region)
         t_swing = time.perf_counter_ns()
@@ -213,7 +214,8 @@ class Walker:
     def _shortest_swing_ticks(self, est: Estimate) -> int:
         """The shortest swing [ticks]: min_swing_duration, and the swing path's length at max_swing_speed. Before
         the path exists its length is taken as the horizontal distance plus the height change and a rise to the
-        clearance and back (within 3 % of the paths built on flat ground, measured on the flat family's walks)."""
+        clearance and back: on flat ground the path's control polygon, within 3 % of the paths built on the flat
+        family's walks. A re-aimed landing or a shortened step later in the swing is not re-checked."""
         p = self.params
         ticks = self._ticks(p.min_swing_duration)
         if math.isinf(p.max_swing_speed):

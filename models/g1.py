@@ -17,8 +17,8 @@ PROFILE = RobotProfile(
     steps=StepLimits(nominal_length=0.15, max_length=0.25, max_rise=0.08, edge_margin=0.03,
                      riser_margin=0.035, max_yaw=0.3, max_yaw_in_place=1.2, max_backward=0.08,
                      max_lateral=0.06),
-    # touchdown_depth 2 mm (5 before): CP at touchdown p95 5.2-8.2 mm on the scenes (8.6-11.2 before), family median
-    # 9.0 mm (13.0).
+    # touchdown_depth 2 mm: deeper, the stiff leg presses the landing foot into the ground and the load bounces
+    # between the feet (models/README.md).
     # From standing the desired ZMP enters the 6 cm wide pivot sole only ~0.52 s into the first step whatever T
     # is, so the first step gets 0.5 s more for a usable swing.
     gait=GaitSettings(reach=0.35, swing_clearance=0.05, landing_by_contact=True, touchdown_depth=0.002,

@@ -19,13 +19,10 @@ PROFILE = RobotProfile(
     name="talos",
     steps=StepLimits(nominal_length=0.25, max_length=0.32, max_rise=0.16, edge_margin=0.02,
                      riser_margin=0.02, max_yaw=0.4, max_yaw_in_place=1.2),
-    # transfer_time 0.02 s (as the G1's): the law's aim allows for the load transfer after touchdown (push cells 55
-    # of 64 against 50, double-support pushes 23 of 24 against 19); with it, max_swing_speed 1.2 m/s: a lift-off
-    # late in a fast step no longer leaves a 0.3 s swing for 0.5 m, towed at up to 5 m/s and landing 0.1 m past
-    # its point (flat family 79 of 80; 77 with transfer_time alone, 78 with neither).
-    # touchdown_depth 2 mm (5 before): the leg no longer presses the landing foot 5 mm into the ground, so the load
-    # does not bounce between the feet (CP at touchdown p95 1.2-6.6 mm on the scenes, 1.4-7.2 before; 0 mm lands
-    # 9-13 ms late).
+    # transfer_time 0.02 s (as the G1's): the law's aim allows for the load transfer after touchdown, which catches
+    # more pushes; max_swing_speed: without it a lift-off late in a fast step left 0.3 s to swing 0.6-0.7 m.
+    # touchdown_depth 2 mm: deeper, the stiff leg presses the landing foot into the ground and the load bounces
+    # between the feet; at 0 mm the touchdown comes late (models/README.md).
     # shift_plan_with_landing: after a catch step the next steps keep their stride and stance width instead of
     # stepping back across the push (backward 40 N s held at 3 of 4 onsets, 1 before).
     gait=GaitSettings(reach=0.45, swing_clearance=0.04, landing_by_contact=True, touchdown_depth=0.002,

@@ -235,7 +235,7 @@ def test_random_walkways_that_fell_before(scenarios_dir, tmp_path, robot, seed):
 @pytest.mark.parametrize("step_length,goal", [
     pytest.param(0.25, [2.0, 0.0], marks=pytest.mark.xfail(strict=True, reason=(
         "falls in its last step, the stop at the goal, since touchdown_depth 2 mm: the capture point runs 86 mm "
-        "past the goal (completed at 5 mm; the flat family's other fall)"))),
+        "past the goal (completed at 5 mm; the flat family's only fall)"))),
     (0.15, [0.0, 0.5]), (0.3, [1.2, 0.6])])
 def test_talos_walks_fast_steps(tmp_path, step_length, goal):
     """T 0.6 s, the shortest of the issue's family: with the multibody ZMP compensation on the reference's own
@@ -253,7 +253,7 @@ def test_talos_swings_no_faster_than_its_max_swing_speed(tmp_path, monkeypatch):
     """0.30 m steps at T 0.6 s, the longest and fastest of the flat family: a lift-off late in a step used to leave
     min_swing_duration (0.3 s) for a 0.6-0.7 m swing, the foot towed at ~2-2.7 m/s on average (~5 m/s at its
     fastest), and the walk fell. With max_swing_speed it completes, every swing at most that speed over its path
-    (within the path-length estimate's 5 %; measured 1.22 m/s at most)."""
+    (within 5 %: a touchdown by contact ends a swing a few ticks early; measured 1.22 m/s at most)."""
     from controller.types import EventKind
     from conftest import single_support_windows
 
@@ -405,7 +405,8 @@ def test_the_g1_steps_out_of_forward_pushes_its_old_reference_fell_under(force, 
                                                                           monkeypatch):
     """10 N s forward in step 2: with the G1's profile the walk completes; without `saturated_lift_off`,
     `com_reference_measured` and `zmp_reference_max_outside` (the profile before them) it falls (the sagittal
-    push sweep). 13 N s forward, held at 1.85 s with them before the 2 mm touchdown depth, falls there since
+    push sweep; measured at each onset). 13 N s forward, held at 1.85 s with them before the 2 mm touchdown depth,
+    falls there since
     (the sweep: 13 N s forward at 1 of 4 onsets, at 2.05 s, where it completes without them too)."""
     path = _pushed(scenarios_dir, tmp_path, "g1_flat", start, force, 0.1)
     result = run_scenario(load(path))

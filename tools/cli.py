@@ -128,8 +128,12 @@ def _one_line(s: dict) -> str:
     state = "completed" if s["completed"] else ("FELL: " + str(s["fall_reason"]) if s["fell"] else "NOT completed")
     cp = s["max_cp_error"]
     cp_text = f"{cp * 1e3:.3f} mm" if cp is not None else "n/a"
+    # the law aims short of the landing point when it allows for the load transfer (transfer_time): say both
+    target = (s.get("cp_target_error") or {}).get("p95")
+    target_text = f", {target * 1e3:.1f} mm p95 from the law's target" if target is not None else ""
     return (f"{s['scenario']} [{s['planner']}]: {state}; {s['steps_landed']}/{s['steps_planned']} steps; "
-            f"max CP error {cp_text}; {s['sim_time']:.2f} s simulated at {s['realtime_factor']}x real time")
+            f"max CP error {cp_text} from the landing points{target_text}; {s['sim_time']:.2f} s simulated at "
+            f"{s['realtime_factor']}x real time")
 
 
 def lateral_sway(result) -> dict:
