@@ -406,8 +406,8 @@ def test_the_g1_steps_out_of_forward_pushes_its_old_reference_fell_under(force, 
     """10 N s forward in step 2: with the G1's profile the walk completes; without `saturated_lift_off`,
     `com_reference_measured` and `zmp_reference_max_outside` (the profile before them) it falls (the sagittal
     push sweep; measured at each onset). 13 N s forward, held at 1.85 s with them before the 2 mm touchdown depth,
-    falls there since
-    (the sweep: 13 N s forward at 1 of 4 onsets, at 2.05 s, where it completes without them too)."""
+    falls there since (the sweep: 13 N s forward at 1 of 4 onsets, at 2.05 s, where it completes without them
+    too)."""
     path = _pushed(scenarios_dir, tmp_path, "g1_flat", start, force, 0.1)
     result = run_scenario(load(path))
     assert result.completed, result.fall_reason
