@@ -42,7 +42,8 @@ class FootstepError(ValueError):
 class StepLimits:
     nominal_length: float = 0.2  # [m] step length on level ground (pivot foot to landing point, along x)
     max_length: float = 0.25  # [m] the longest step, taken only to reach the next tread
-    max_rise: float = 0.12  # [m] |ground height change| in one step
+    max_rise: float = 0.12  # [m] the most the ground may rise in one step
+    max_drop: float | None = None  # [m] the most it may fall in one step (None: max_rise)
     stance_width: float = 0.2  # [m] lateral distance between the sole centres
     edge_margin: float = 0.02  # [m] sole edges kept this far from a tread's edges
     riser_margin: float = 0.0  # [m] at least this from a riser going up ahead (the swing toe must clear it)
@@ -58,6 +59,20 @@ class StepLimits:
     lateral_gap: float = 0.01  # [m] in the pivot foot's frame the swing sole keeps this far outside its side
     heading_tolerance: float = 0.05  # [rad] a goal within this bearing of the heading is walked without turning
     yaw_tolerance: float = 0.01  # [rad] a foot this close to its heading needs no turn (measured feet: ~1e-4)
+
+    @property
+    def drop(self) -> float:
+        """[m] the most the ground may fall in one step."""
+        return self.max_rise if self.max_drop is None else self.max_drop
+
+    def height_change_ok(self, dz: float) -> bool:
+        """A step whose landing is dz [m] above its pivot foot (< 0: below) is within the limits."""
+        return -self.drop - 1e-12 <= dz <= self.max_rise + 1e-12
+
+    def height_limits_text(self) -> str:
+        """The height limits as a refusal names them."""
+        return f"a rise beyond {self.max_rise:.3f} m" if self.drop == self.max_rise else \
+            f"a rise beyond {self.max_rise:.3f} m or a drop beyond {self.drop:.3f} m"
 
 
 class FootstepAllocator:
@@ -217,8 +232,8 @@ class FootstepAllocator:
         self._in_place = self._in_place + 1 if moved < 1e-6 else 0
         if self._in_place >= 2:
             raise FootstepError(f"no foothold within {lim.max_length:.3f} m ahead of the feet at "
-                                f"x = {float(feet[pivot_side][0]):.3f} m (treads too short for the sole, or a rise "
-                                f"beyond {lim.max_rise:.3f} m)")
+                                f"x = {float(feet[pivot_side][0]):.3f} m (treads too short for the sole, or "
+                                f"{lim.height_limits_text()})")
         self.decided.append(step)
         return step
 
@@ -355,7 +370,7 @@ class FootstepAllocator:
             if lo > x_max:
                 break
             x = min(max(0.5 * (lo + hi), lo), hi, x_max)
-            if x >= floor and abs(float(self.terrain.height_at(x)) - h_pivot) <= lim.max_rise + 1e-12:
+            if x >= floor and lim.height_change_ok(float(self.terrain.height_at(x)) - h_pivot):
                 return x
             break
         x = min(x_pivot + lim.nominal_length, goal_x, self._usable_interval(x_pivot)[1])
@@ -363,8 +378,7 @@ class FootstepAllocator:
         if (x >= floor or x == goal_x) and self.fits(x):
             return x
         raise FootstepError(f"no foothold within {lim.max_length:.3f} m ahead of the feet at "
-                            f"x = {x_pivot:.3f} m (treads too short for the sole, or a rise beyond "
-                            f"{lim.max_rise:.3f} m)")
+                            f"x = {x_pivot:.3f} m (treads too short for the sole, or {lim.height_limits_text()})")
 
     def plan(self, feet: dict[Side, np.ndarray], max_steps: int = 200,
              yaws: dict[Side, float] | None = None) -> list[Footstep]:

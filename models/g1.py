@@ -14,11 +14,13 @@ _POSTURE = {
 
 PROFILE = RobotProfile(
     name="g1",
-    steps=StepLimits(nominal_length=0.15, max_length=0.25, max_rise=0.08, edge_margin=0.03,
+    # max_drop: 0.10 m down completes but strikes the tread edges (3-33 toe / heel box contacts a walk).
+    steps=StepLimits(nominal_length=0.15, max_length=0.25, max_rise=0.10, max_drop=0.08, edge_margin=0.03,
                      riser_margin=0.035, max_yaw=0.3, max_yaw_in_place=1.2, max_backward=0.08,
                      max_lateral=0.06),
     # touchdown_depth 2 mm: deeper, the stiff leg presses the landing foot into the ground and the load bounces
     # between the feet (models/README.md).
+    # swing_tow_clearance: at 0.08 m up on 0.35 m treads the towed toe box struck the riser and the G1 fell.
     # From standing the desired ZMP enters the 6 cm wide pivot sole only ~0.52 s into the first step whatever T
     # is, so the first step gets 0.5 s more for a usable swing.
     gait=GaitSettings(reach=0.35, swing_clearance=0.05, landing_by_contact=True, touchdown_depth=0.002,
@@ -28,7 +30,7 @@ PROFILE = RobotProfile(
                       modify_landing=True, modify_landing_deadband=0.01, modify_landing_min_time=0.2,
                       modify_landing_rate=2.0, modify_landing_tread_margin=0.03, shorten_steps=True,
                       zmp_margin=0.012, transfer_time=0.03, saturated_lift_off=0.01,
-                      shift_plan_with_landing=True),
+                      shift_plan_with_landing=True, swing_tow_clearance=True),
     urdf="g1_description/urdf/g1_29dof_rev_1_0.urdf",
     base_link="pelvis",
     ankle_links=("left_ankle_roll_link", "right_ankle_roll_link"),
@@ -59,11 +61,13 @@ PROFILE = RobotProfile(
     # anchor_time, lift_off_keep_velocity: no joint-target jump at a touchdown or lift-off (the jumps kicked the
     # legs to their torque limits); zmp_compensation_time 5 ms follows the swing leg's share of the ZMP (3 ms
     # swayed with 3 ticks of latency). With these the law's horizon can end at the predicted touchdown.
+    # com_height_lead_down: 0.08 m down, the landing leg arrived stretched (IK singular) and the G1 fell.
     # com_reference_measured, zmp_reference_max_outside 2 cm: after a push the reference COM neither runs off on
     # its own pendulum nor follows a saturated demand off the soles (with saturated_lift_off: 50 of 64 push cells
     # against 43).
     wbc=WbcParams(fixed_joints=r"_(shoulder|elbow|wrist)_", ankle_joints=r"^{side}_ankle_",
                   zmp_compensation_measured=1.0, zmp_compensation_time=0.005, com_height_lead_up=1.0,
-                  anchor_time=0.1, lift_off_keep_velocity=True, com_reference_measured=True,
+                  anchor_time=0.1, lift_off_keep_velocity=True, com_height_lead_down=True,
+                  com_reference_measured=True,
                   zmp_reference_max_outside=0.02),
 )

@@ -17,7 +17,8 @@ _POSTURE = {
 
 PROFILE = RobotProfile(
     name="talos",
-    steps=StepLimits(nominal_length=0.25, max_length=0.32, max_rise=0.16, edge_margin=0.02,
+    # max_drop: 0.13 m down falls on 0.25 m treads, 0.16 m on 0.25 and 0.35 m (0.16 m up completes on all three).
+    steps=StepLimits(nominal_length=0.25, max_length=0.32, max_rise=0.16, max_drop=0.12, edge_margin=0.02,
                      riser_margin=0.02, max_yaw=0.4, max_yaw_in_place=1.2),
     # transfer_time 0.02 s (as the G1's): the law's aim allows for the load transfer after touchdown, which catches
     # more pushes; max_swing_speed: without it a lift-off late in a fast step left 0.3 s to swing 0.6-0.7 m.

@@ -13,6 +13,8 @@ GOOD = textwrap.dedent("""\
     steps = [ { foot = "left", at = [0.12, 0.05, 0.0] } ]
     """)
 
+STAIRS = '[terrain]\nkind = "stairs"\nstart = 0.1\nrise = {rise}\nrun = 0.3\ncount = 1\n'  # one tread at x 0.1-0.4 m
+
 CASES = [
     ("unknown_top", 'colour = "red"\n' + GOOD, "colour: unknown key (got 'red')"),
     ("bad_robot", GOOD.replace('"point-mass"', '"atlas"'), "robot: must be one of g1, point-mass, talos (got 'atlas')"),
@@ -26,6 +28,12 @@ CASES = [
      "walk.steps[0].at: z must be the ground height 0.000 m there (got [0.12, 0.05, 0.2])"),
     ("too_far", GOOD.replace("[0.12, 0.05, 0.0]", "[2.0, 0.05, 0.0]"),
      "walk.steps[0].at: 2.002 m from the pivot foot, beyond the point-mass limit of 1.0 m (got [2.0, 0.05, 0.0])"),
+    ("too_high", GOOD.replace("[0.12, 0.05, 0.0]", "[0.25, 0.05, 0.1]") + STAIRS.format(rise=0.1),
+     "walk.steps[0].at: 0.100 m above the pivot foot, beyond the point-mass rise limit of 0.05 m "
+     "(got [0.25, 0.05, 0.1])"),
+    ("too_low", GOOD.replace("[0.12, 0.05, 0.0]", "[0.25, 0.05, 0.0]") + STAIRS.format(rise=-0.1),
+     "walk.steps[0].at: 0.100 m below the pivot foot, beyond the point-mass drop limit of 0.05 m "
+     "(got [0.25, 0.05, 0.0])"),
     ("overlap", GOOD.replace("[0.12, 0.05, 0.0]", "[0.01, -0.04, 0.0]"),
      "walk.steps[0].at: the sole would overlap the other foot's sole (got [0.01, -0.04, 0.0])"),
     ("unknown_walk", GOOD.replace("step_duration = 0.8", "step_duration = 0.8\nspeed = 2"),
@@ -88,3 +96,16 @@ def test_viewer_on_the_point_mass_is_refused(tmp_path, capsys, scenarios_dir):
     assert capsys.readouterr().err.strip() == (
         "footguided: error: --viewer: the point mass has no MuJoCo scene to show; open the recording with rerun "
         "instead (got robot 'point-mass')")
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--onsets", "1.0,x"], "--onsets: must be comma-separated times >= 0 s (got '1.0,x')"),
+    (["--onsets", "-1"], "--onsets: must be comma-separated times >= 0 s (got '-1')"),
+    (["--onsets", "1.0", "--push-duration", "nan"], "--push-duration: must be a finite number of seconds > 0 (got nan)"),
+])
+def test_bad_push_limits_option(tmp_path, capsys, args, message):
+    path = tmp_path / "ok.toml"
+    path.write_text(GOOD)
+    assert main(["push-limits", str(path), *args]) == 2
+    assert capsys.readouterr().err.strip() == f"footguided: error: {message}"
+

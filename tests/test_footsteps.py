@@ -141,6 +141,40 @@ def test_unreachable_goal_exits_2(tmp_path, capsys):
                    f"x = 0.145 m (treads too short for the sole, or a rise beyond 0.050 m) (got [1.0, 0.0])")
 
 
+def test_max_drop_limits_steps_down_only():
+    """A robot that descends less than it climbs: the same 0.10 m flight is planned up and refused down, with the
+    message naming both limits."""
+    limits = StepLimits(nominal_length=0.25, max_length=0.32, max_rise=0.12, max_drop=0.08, stance_width=0.17,
+                        edge_margin=0.02)
+    up = Terrain("stairs", start=0.5, rise=0.10, run=0.30, count=3)
+    steps = FootstepAllocator(up, TALOS_SOLE, limits, (1.7, 0.0)).plan(_feet(up.base_height))
+    assert max(float(s.p_world[2]) for s in steps) == pytest.approx(0.30)
+    down = Terrain("stairs", start=0.5, rise=-0.10, run=0.30, count=3)
+    with pytest.raises(FootstepError) as e:
+        FootstepAllocator(down, TALOS_SOLE, limits, (1.7, 0.0)).plan(_feet(down.base_height))
+    assert str(e.value) == ("no foothold within 0.320 m ahead of the feet at x = 0.375 m (treads too short for the "
+                            "sole, or a rise beyond 0.120 m or a drop beyond 0.080 m)")
+    assert StepLimits(max_rise=0.12).drop == 0.12  # unset: as max_rise
+
+
+@pytest.mark.parametrize("robot,rise,allowed", [("talos", 0.16, True), ("talos", 0.17, False), ("talos", -0.12, True),
+                                              ("talos", -0.13, False), ("g1", 0.10, True), ("g1", 0.11, False),
+                                              ("g1", -0.08, True), ("g1", -0.09, False)])
+def test_the_profiles_stair_limits(robot, rise, allowed):
+    """The shipped profiles' rise and drop limits, as the stair-limit sweeps measured them walkable."""
+    from models.robots import PROFILES, load_robot
+
+    limits = PROFILES[robot].steps
+    terrain = Terrain("stairs", start=0.6, rise=rise, run=0.30, count=3)
+    feet = _feet(terrain.base_height, 0.5 * limits.stance_width)
+    allocator = FootstepAllocator(terrain, load_robot(robot).sole_shape, limits, (2.0, 0.0))
+    if allowed:
+        assert abs(allocator.plan(feet)[-1].p_world[2] - terrain.height_at(2.0)) < 1e-9
+    else:
+        with pytest.raises(FootstepError, match="or a rise beyond .* or a drop beyond"):
+            allocator.plan(feet)
+
+
 def test_a_foot_before_a_riser_up_keeps_the_riser_margin():
     limits = StepLimits(nominal_length=0.25, max_length=0.32, max_rise=0.12, stance_width=0.17, edge_margin=0.02,
                         riser_margin=0.045)

@@ -118,3 +118,44 @@ def test_walking_the_other_way_round_a_right_landing_stays_on_world_plus_y():
     np.testing.assert_allclose(p, [-0.512, 0.080], atol=1e-12)
     p = ld.reachable_landing(np.array([-0.512, -0.070]), pivot, Side.RIGHT, G1_SOLE, 0.45, yaw_pivot=math.pi)
     np.testing.assert_allclose(p, [-0.512, -0.085 + 0.06 + 0.02], atol=1e-12)
+
+
+def _capture_point_after_push(margin, zeta, mass, duration, impulse, dt=1e-5):
+    """x = cp - edge [m] at the push's end, the LIPM integrated with the ZMP on the edge (semi-implicit Euler)."""
+    x, v, force = -margin, 0.0, impulse / duration  # the COM starts at rest, its capture point at -margin
+    for _ in range(int(round(duration / dt))):
+        a = zeta * zeta * x + force / mass  # x as the COM's offset from the edge (eq. 1, the ZMP on the edge)
+        v += a * dt
+        x += v * dt
+    return x + v / zeta
+
+
+@pytest.mark.parametrize("margin,zeta,mass,duration", [(0.077, 3.356, 90.3, 0.1), (0.05, 3.853, 33.3, 0.1),
+                                                      (0.02, 3.0, 60.0, 0.3)])
+def test_the_outward_impulse_limit_leaves_the_capture_point_on_the_edge(margin, zeta, mass, duration):
+    limit = ld.outward_impulse_limit(margin, zeta, mass, duration)
+    assert _capture_point_after_push(margin, zeta, mass, duration, limit) == pytest.approx(0.0, abs=2e-6)
+    assert _capture_point_after_push(margin, zeta, mass, duration, 1.01 * limit) > 0.0  # beyond: outside
+    assert _capture_point_after_push(margin, zeta, mass, duration, 0.99 * limit) < 0.0
+
+
+def test_the_outward_impulse_limit_of_a_short_push_is_the_capture_points_jump():
+    # d -> 0: I / (m zeta) = margin; the talos figures: 27.5 N s from 77.0 mm at its walk's zeta
+    assert ld.outward_impulse_limit(0.05, 3.0, 60.0, 1e-7) == pytest.approx(60.0 * 3.0 * 0.05, rel=1e-6)
+    assert ld.outward_impulse_limit(0.077, 3.356, 90.3, 0.1) == pytest.approx(27.5, abs=0.05)
+    assert ld.outward_impulse_limit(-0.01, 3.0, 60.0, 0.1) == 0.0  # already outside: nothing survives
+
+
+def test_push_limits_rows(scenarios_dir, capsys):
+    """The point mass of the paper's Case I: one row per onset, from the walk's own capture point."""
+    from tools.cli import main
+
+    assert main(["push-limits", str(scenarios_dir / "paper_case_1.toml"), "--onsets", "0.1,1.0,99"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[0] == "paper-case-1: pushes of 0.1 s toward the stance side (6.0 kg); the walk completed"
+    assert lines[2].split()[:3] == ["0.100", "double_support", "right"]  # the stance foot of the first step
+    onset, phase, stance, zeta, margin, impulse = lines[3].split()
+    assert (onset, phase, stance) == ("1.000", "single_support", "left")
+    assert float(impulse) == pytest.approx(ld.outward_impulse_limit(float(margin) / 1e3, float(zeta), 6.0, 0.1),
+                                           abs=0.06)
+    assert lines[4].split() == ["99.000", "after", "the", "run", "-", "-", "-", "-"]

@@ -152,7 +152,9 @@ def test_shipped_sweeps_are_valid():
                       "talos_random_terrain": 100, "g1_random_terrain": 100, "talos_mismatch": 30,
                       "talos_flat_family": 80, "g1_flat_family": 64, "talos_double_support_impulse": 24,
                       "g1_double_support_impulse": 24, "g1_mismatch": 30, "g1_lateral_impulse_large": 32,
-                      "g1_sagittal_impulse_large": 32, **impulses}
+                      "g1_sagittal_impulse_large": 32, "talos_random_terrain_limits": 100,
+                      "g1_random_terrain_limits": 100, "talos_random_climbs": 100, "g1_random_climbs": 100,
+                      "talos_stair_limits": 12, "g1_stair_limits": 15, **impulses}
 
 
 # ---- paths and expansion -------------------------------------------------------------------------------

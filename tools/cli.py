@@ -1,4 +1,4 @@
-"""`footguided`: run a scenario, reproduce the paper's four cases, sweep, benchmark, export MJCF.
+"""`footguided`: run a scenario, reproduce the paper's four cases, sweep, benchmark, bound pushes, export MJCF.
 
 Exit codes: 0 the plan was completed and the robot is at rest, standing; 1 it fell or did not complete;
 2 bad input (one line on stderr naming the file, the key and the value); 130 interrupted (SIGINT / SIGTERM:
@@ -60,6 +60,13 @@ def _parser() -> argparse.ArgumentParser:
     sweep_arguments(sub.add_parser("sweep", help="run a scenario over a grid or random draws of its keys: "
                                                  "results.csv, report.md"))
 
+    pl = sub.add_parser("push-limits", help="the largest push toward the stance side that stepping can catch, "
+                                            "at given onsets of a walk")
+    pl.add_argument("scenario", type=Path)
+    pl.add_argument("--onsets", required=True, help="[s] comma-separated push onsets, e.g. 1.25,1.55")
+    pl.add_argument("--push-duration", type=float, default=0.1, help="[s] (default 0.1)")
+    pl.add_argument("--seed", type=int, default=0)
+
     e = sub.add_parser("export-mjcf", help="write the MuJoCo model of a full-body scenario as XML")
     e.add_argument("scenario", type=Path)
     e.add_argument("--out", type=Path, required=True)
@@ -79,6 +86,10 @@ def main(argv: list[str] | None = None) -> int:
             return bench_main(args.repeat, _robot_list(args.robots))
         if args.command == "export-mjcf":
             return cmd_export(args)
+        if args.command == "push-limits":
+            from tools.push_limits import cmd_push_limits
+
+            return cmd_push_limits(args)
         if args.command == "sweep":
             from tools.sweep import cmd_sweep
 

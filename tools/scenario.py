@@ -707,11 +707,11 @@ _DISTURBANCE_READERS = {"push": _push, "zmp_offset": _zmp_offset, "zmp_noise": _
 def check_footsteps(sc: Scenario, sole: SoleShape | None, start_feet: dict | None = None,
                     start_yaws: dict | None = None) -> None:
     """Impossible footsteps: off the ground height, across a terrain edge (the sole turned by the step's yaw),
-    beyond the robot's reach from the pivot foot, turned more than the robot's yaw limit from the pivot foot,
-    landing on the other sole, or crossing to the wrong side of it (in the pivot foot's frame, at the landing
-    or on the straight line from the takeoff). `start_feet` {Side: (3,)} and `start_yaws` {Side: rad} default
-    to the scenario's initial feet, facing +x; a full-body run calls this again with its model's sole and
-    standing feet."""
+    beyond the robot's reach from the pivot foot, above or below it by more than the robot's rise / drop limit,
+    turned more than the robot's yaw limit from the pivot foot, landing on the other sole, or crossing to the
+    wrong side of it (in the pivot foot's frame, at the landing or on the straight line from the takeoff).
+    `start_feet` {Side: (3,)} and `start_yaws` {Side: rad} default to the scenario's initial feet, facing +x; a
+    full-body run calls this again with its model's sole and standing feet."""
     if sc.walk.steps is None:
         return
     from controller.footsteps import stance_violation, yaw_limit
@@ -741,6 +741,11 @@ def check_footsteps(sc: Scenario, sole: SoleShape | None, start_feet: dict | Non
             if dist > max_len:
                 raise ScenarioError(f"{sc.path}: {key}: {dist:.3f} m from the pivot foot, beyond the "
                                     f"{sc.robot} limit of {max_len} m {got}")
+            dz = ground - float(sc.terrain.height_at(pivot[0]))  # the ground's, as the allocator counts it
+            if not -limits.drop - LANDING_HEIGHT_TOLERANCE <= dz <= limits.max_rise + LANDING_HEIGHT_TOLERANCE:
+                which, kind, limit = ("above", "rise", limits.max_rise) if dz > 0 else ("below", "drop", limits.drop)
+                raise ScenarioError(f"{sc.path}: {key}: {abs(dz):.3f} m {which} the pivot foot, beyond the "
+                                    f"{sc.robot} {kind} limit of {limit} m {got}")
             yaw_pivot = yaws[step.side.other]
             turn = wrap_angle(step.yaw - yaw_pivot)
             mine_from = feet[step.side]
