@@ -64,17 +64,16 @@ def on_tread(x_landing: float, x_planned: float, ground, sole: SoleShape, margin
 
 
 def outward_impulse_limit(margin: float, zeta: float, mass: float, duration: float) -> float:
-    """[N s] The largest impulse of a push lasting `duration` [s] toward the stance side after which the capture
-    point is still inside the stance sole's outer edge, from `margin` [m] inside it at the onset, the ZMP held on
-    that edge all along (eqs. 1-2 with the push force F = I / duration on the mass [kg]).
+    """[N s] The largest impulse of a push lasting `duration` [s] toward the stance side, in single support,
+    after which the capture point is still inside the stance sole's outer edge, from `margin` [m] inside it at the
+    onset, the ZMP held on that edge all along (eqs. 1-2 with the push force F = I / duration on the mass [kg]).
 
-    Beyond it no landing catches the capture point: the swing foot may not cross to the far side of the stance
-    foot, so every support the robot can reach lies inside that edge and the capture point diverges away from
-    it. A necessary condition of survival for any stepping controller without leg crossing or angular momentum.
+    Beyond it no landing of the swing foot catches the capture point: that foot may not cross to the far side of
+    the stance foot, so its landing adds support only inside that edge, and the capture point diverges outward
+    until the stance foot itself steps out (a second step), unless the legs cross or angular momentum is used.
     With x = cp - edge, x' = zeta x + F / (mass zeta), so x(d) = (x0 + F / (mass zeta^2)) e^(zeta d) -
-    F / (mass zeta^2); x(d) <= 0 from x0 = -margin gives  I <= mass zeta^2 d margin e^(zeta d) / (e^(zeta d) - 1)
+    F / (mass zeta^2); x(d) <= 0 from x0 = -margin gives  I <= mass zeta^2 d margin / (1 - e^(-zeta d))
     (mass zeta margin as d -> 0: the impulse's own jump of the capture point, I / (mass zeta))."""
     if margin <= 0.0:
         return 0.0
-    e = math.exp(zeta * duration)
-    return mass * zeta * zeta * duration * margin * e / (e - 1.0)
+    return mass * zeta * zeta * duration * margin / -math.expm1(-zeta * duration)

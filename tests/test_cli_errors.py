@@ -29,10 +29,10 @@ CASES = [
     ("too_far", GOOD.replace("[0.12, 0.05, 0.0]", "[2.0, 0.05, 0.0]"),
      "walk.steps[0].at: 2.002 m from the pivot foot, beyond the point-mass limit of 1.0 m (got [2.0, 0.05, 0.0])"),
     ("too_high", GOOD.replace("[0.12, 0.05, 0.0]", "[0.25, 0.05, 0.1]") + STAIRS.format(rise=0.1),
-     "walk.steps[0].at: 0.100 m above the pivot foot, beyond the point-mass rise limit of 0.05 m "
+     "walk.steps[0].at: 0.100 m above the pivot foot, beyond the point-mass rise limit of 0.050 m "
      "(got [0.25, 0.05, 0.1])"),
     ("too_low", GOOD.replace("[0.12, 0.05, 0.0]", "[0.25, 0.05, 0.0]") + STAIRS.format(rise=-0.1),
-     "walk.steps[0].at: 0.100 m below the pivot foot, beyond the point-mass drop limit of 0.05 m "
+     "walk.steps[0].at: 0.100 m below the pivot foot, beyond the point-mass drop limit of 0.050 m "
      "(got [0.25, 0.05, 0.0])"),
     ("overlap", GOOD.replace("[0.12, 0.05, 0.0]", "[0.01, -0.04, 0.0]"),
      "walk.steps[0].at: the sole would overlap the other foot's sole (got [0.01, -0.04, 0.0])"),
@@ -98,14 +98,21 @@ def test_viewer_on_the_point_mass_is_refused(tmp_path, capsys, scenarios_dir):
         "instead (got robot 'point-mass')")
 
 
+ONSETS = "--onsets: must be comma-separated times in [0, 3600] s"
+DURATION = "--push-duration: must be a number of seconds in (0, 2]"
+
+
 @pytest.mark.parametrize("args,message", [
-    (["--onsets", "1.0,x"], "--onsets: must be comma-separated times >= 0 s (got '1.0,x')"),
-    (["--onsets", "-1"], "--onsets: must be comma-separated times >= 0 s (got '-1')"),
-    (["--onsets", "1.0", "--push-duration", "nan"], "--push-duration: must be a finite number of seconds > 0 (got nan)"),
+    (["--onsets", "1.0,x"], f"{ONSETS} (got '1.0,x')"),
+    (["--onsets", "-1"], f"{ONSETS} (got '-1')"),
+    (["--onsets", "1,,2"], f"{ONSETS} (got '1,,2')"),
+    (["--onsets", "1e300"], f"{ONSETS} (got '1e300')"),
+    (["--onsets", "1.0", "--push-duration", "nan"], f"{DURATION} (got nan)"),
+    (["--onsets", "1.0", "--push-duration", "0"], f"{DURATION} (got 0.0)"),
+    (["--onsets", "1.0", "--push-duration", "300"], f"{DURATION} (got 300.0)"),
 ])
 def test_bad_push_limits_option(tmp_path, capsys, args, message):
     path = tmp_path / "ok.toml"
     path.write_text(GOOD)
     assert main(["push-limits", str(path), *args]) == 2
     assert capsys.readouterr().err.strip() == f"footguided: error: {message}"
-

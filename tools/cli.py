@@ -60,12 +60,12 @@ def _parser() -> argparse.ArgumentParser:
     sweep_arguments(sub.add_parser("sweep", help="run a scenario over a grid or random draws of its keys: "
                                                  "results.csv, report.md"))
 
-    pl = sub.add_parser("push-limits", help="the largest push toward the stance side that stepping can catch, "
-                                            "at given onsets of a walk")
+    pl = sub.add_parser("push-limits", help="the largest push toward the stance side that the step under way "
+                                            "can catch, at given onsets of the walk without its pushes")
     pl.add_argument("scenario", type=Path)
-    pl.add_argument("--onsets", required=True, help="[s] comma-separated push onsets, e.g. 1.25,1.55")
+    pl.add_argument("--onsets", required=True, help="[s] comma-separated push onsets, e.g. 1.55,1.85")
     pl.add_argument("--push-duration", type=float, default=0.1, help="[s] (default 0.1)")
-    pl.add_argument("--seed", type=int, default=0)
+    pl.add_argument("--seed", type=int, default=0, help="the walk's seed (sensor noise)")
 
     e = sub.add_parser("export-mjcf", help="write the MuJoCo model of a full-body scenario as XML")
     e.add_argument("scenario", type=Path)

@@ -1,57 +1,75 @@
-"""`footguided push-limits`: where stepping stops being able to catch a push toward the stance side.
+"""`footguided push-limits`: how large a push toward the stance side the step under way can still catch.
 
-The scenario is walked as given (the push sweeps' base files push with zero impulse). At each onset the
+The scenario is walked without its pushes (other disturbances kept). At each onset in single support the
 capture point's distance to the stance sole's outer edge (in that foot's frame) gives, through
-`controller.landing.outward_impulse_limit`, the largest push of `--push-duration` toward the stance side (in
-double support: the side of the foot that stays down next) that any stepping controller without leg crossing
-or angular momentum can survive: a survival map's cells above it are beyond what the walk allows, whatever
-the controller.
+`controller.landing.outward_impulse_limit`, the largest push of `--push-duration` toward the stance side after
+which a landing of the swing foot can still catch the capture point without crossing the legs. Above it only a
+second step (the stance foot stepping out once the swing foot is down, the capture point diverging outward all
+the while), a crossover step or angular momentum can: a survival map's cells above it are beyond a one-step
+catch, whatever the controller. No limit is given in double support (either foot may step) or for a push that
+outlasts the single support (the support changes under it).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
 from controller.landing import outward_impulse_limit
 from controller.types import PHASES, Phase
-from tools.execute import BadInput
+from tools.execute import BadInput, Signals
+
+MAX_ONSET = 3600.0  # [s] the longest scenario run
+MAX_PUSH_DURATION = 2.0  # [s]
 
 
 def parse_onsets(text: str) -> list[float]:
-    """'1.25,1.55' -> [1.25, 1.55] [s]: finite, >= 0 (BadInput naming --onsets otherwise)."""
+    """'1.25,1.55' -> [1.25, 1.55] [s]: each finite, in [0, MAX_ONSET] (BadInput naming --onsets otherwise)."""
+    items = text.split(",")
     try:
-        onsets = [float(v) for v in text.split(",") if v.strip()]
+        onsets = [float(v) for v in items]
     except ValueError:
         onsets = []
-    if not onsets or not all(math.isfinite(t) and t >= 0.0 for t in onsets):
-        raise BadInput(f"--onsets: must be comma-separated times >= 0 s (got {text!r})")
+    if not onsets or not all(math.isfinite(t) and 0.0 <= t <= MAX_ONSET for t in onsets):
+        raise BadInput(f"--onsets: must be comma-separated times in [0, {MAX_ONSET:g}] s (got {text!r})")
     return onsets
 
 
+def walk_mass(result) -> float:
+    """[kg] the walking model's mass."""
+    sc = result.scenario
+    return sc.initial.mass if sc.is_point_mass else float(np.sum(result.plant.model.body_mass))
+
+
 def limits(result, onsets: list[float], push_duration: float) -> list[dict]:
-    """One row per onset [s] of a run's trace: phase, stance side (in double support: of the single support
-    that follows), zeta [1/s], margin [m] of the capture point inside the stance sole's outer edge, and the
-    largest stance-side impulse [N s] (None once the walk is settling or past the run)."""
+    """One row per onset [s] of a run's trace: phase, stance side, zeta [1/s], margin [m] of the capture point
+    inside the stance sole's outer edge, the largest stance-side impulse [N s] the step under way can catch, and
+    why there is none (`why`: double support, the push outlasting the single support, past the run)."""
     sc, tr = result.scenario, result.trace
-    mass = sc.initial.mass if sc.is_point_mass else float(np.sum(result.plant.model.body_mass))
+    mass = walk_mass(result)
     half_width = 0.5 * result.walker.params.sole.width
+    single = tr["phase"][:tr.n, 0] == Phase.SINGLE_SUPPORT.index
     rows = []
     for t in onsets:
         k = int(round(t / sc.dt))
-        row = {"onset": t, "phase": None, "stance": None, "zeta": None, "margin": None, "impulse": None}
+        row = {"onset": t, "phase": None, "stance": None, "zeta": None, "margin": None, "impulse": None, "why": None}
         rows.append(row)
         if k >= tr.n:
-            row["phase"] = "after the run"
+            row["why"] = "after the fall" if result.fall_reason is not None else "after the run"
             continue
         phase = PHASES[int(tr["phase"][k, 0])]
         row["phase"] = phase.value
-        single = np.flatnonzero(tr["phase"][k:tr.n, 0] == Phase.SINGLE_SUPPORT.index)
-        if phase is Phase.SETTLE or len(single) == 0:
+        if phase is not Phase.SINGLE_SUPPORT:
+            row["why"] = "either foot may step" if phase is Phase.DOUBLE_SUPPORT else "settling"
             continue
-        # in double support: the foot about to be the stance foot (the other one's support lies inside it)
-        stance_left = int(tr["swing"][k + int(single[0]), 0]) == 1  # the swing foot is the right one
+        swing = tr["swing"][k:tr.n, 0]
+        leaves = np.flatnonzero(~single[k:] | (swing != swing[0]))  # a landing, or the next swing (no DS)
+        if k + int(round(push_duration / sc.dt)) > (k + int(leaves[0]) if len(leaves) else tr.n):
+            row["why"] = "the push outlasts the single support"
+            continue
+        stance_left = int(tr["swing"][k, 0]) == 1  # the swing foot is the right one
         foot = tr["left_foot"][k] if stance_left else tr["right_foot"][k]
         yaw = float(tr["foot_yaw"][k, 0 if stance_left else 1])
         d = tr["cp"][k] - foot[:2]
@@ -63,24 +81,39 @@ def limits(result, onsets: list[float], push_duration: float) -> list[dict]:
     return rows
 
 
+_OUTCOME = {"completed": "completed", "fell": "fell", "interrupted": "was interrupted",
+            "duration": "ran out of time", "not_completed": "did not complete"}
+
+
 def cmd_push_limits(args) -> int:
-    from tools.loop import run_scenario
+    """Walk the scenario without its pushes and print the rows of `limits`; exit 0 if the walk completed, 1 if
+    not, 130 if interrupted."""
+    from tools.loop import StopRequest, run_scenario
     from tools.scenario import load
 
     onsets = parse_onsets(args.onsets)
-    if not (math.isfinite(args.push_duration) and args.push_duration > 0.0):
-        raise BadInput(f"--push-duration: must be a finite number of seconds > 0 (got {args.push_duration})")
+    d = args.push_duration
+    if not (math.isfinite(d) and 0.0 < d <= MAX_PUSH_DURATION):
+        raise BadInput(f"--push-duration: must be a number of seconds in (0, {MAX_PUSH_DURATION:g}] (got {d})")
     sc = load(args.scenario)
-    result = run_scenario(sc, seed=args.seed)
-    mass = sc.initial.mass if sc.is_point_mass else float(np.sum(result.plant.model.body_mass))
-    print(f"{sc.name}: pushes of {args.push_duration:g} s toward the stance side ({mass:.1f} kg); the walk "
-          f"{result.stop_reason}")
-    print(f"{'onset [s]':>9s}  {'phase':14s}  {'stance':6s}  {'zeta [1/s]':>10s}  {'CP to outer edge [mm]':>21s}  "
+    sc = dataclasses.replace(sc, disturbances=tuple(x for x in sc.disturbances if x.kind != "push"))
+    stop = StopRequest()
+    with Signals(stop):
+        result = run_scenario(sc, planner=sc.planner, seed=args.seed, stop=stop)
+    outcome = _OUTCOME.get(result.stop_reason, result.stop_reason)
+    if result.fall_reason is not None:
+        outcome += f" ({result.fall_reason})"
+    print(f"{sc.name} [{sc.planner}], robot mass {walk_mass(result):.1f} kg, pushes of {d:g} s toward the stance "
+          f"foot's side; the walk without pushes {outcome}")
+    print(f"{'onset [s]':>9s}  {'phase':14s}  {'toward':6s}  {'zeta [1/s]':>10s}  {'CP to outer edge [mm]':>21s}  "
           f"{'largest impulse [N s]':>21s}")
-    for r in limits(result, onsets, args.push_duration):
+    for r in limits(result, onsets, d):
         if r["impulse"] is None:
-            print(f"{r['onset']:9.3f}  {r['phase']:14s}  {'-':6s}  {'-':>10s}  {'-':>21s}  {'-':>21s}")
+            print(f"{r['onset']:9.3f}  {r['phase'] or '-':14s}  {'-':6s}  {'-':>10s}  {'-':>21s}  {'-':>21s}  "
+                  f"({r['why']})")
         else:
             print(f"{r['onset']:9.3f}  {r['phase']:14s}  {r['stance']:6s}  {r['zeta']:10.3f}  "
                   f"{1e3 * r['margin']:21.1f}  {r['impulse']:21.1f}")
-    return 0
+    if result.stop_reason == "interrupted":
+        return 130
+    return 0 if result.completed else 1
