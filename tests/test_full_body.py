@@ -459,3 +459,21 @@ def test_talos_walks_on_after_catching_40_n_s_backward(start, scenarios_dir, tmp
     assert after.planned[0] - catch.planned[0] == pytest.approx(0.15, abs=1e-9)  # the plan's stride
     _with_profile(monkeypatch, "talos", gait={"shift_plan_with_landing": False})
     assert not run_scenario(load(path)).completed
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot,onsets,bounds", [("talos", (1.25, 1.55, 1.85, 2.15), (26.7, 32.2, 48.9)),
+                                                 ("g1", (1.45, 1.65, 1.85, 2.05), (7.7, 10.4, 16.9))])
+def test_the_one_step_push_limits_of_the_sweeps_base_walks(scenarios_dir, robot, onsets, bounds):
+    """The limits the README holds against the push sweeps' maps (`footguided push-limits`): TALOS survives
+    every stance-side cell in single support under them and falls in every one above."""
+    from tools.loop import run_scenario
+    from tools.push_limits import limits
+    from tools.scenario import load
+
+    result = run_scenario(load(scenarios_dir / "sweeps" / "bases" / f"{robot}_flat_impulse.toml"))
+    assert result.completed  # its push has zero impulse
+    rows = limits(result, list(onsets), 0.1)  # the push sweeps' four onsets
+    assert rows[0]["impulse"] is None and rows[0]["why"] == "either foot may step"  # the first onset: double support
+    for row, bound in zip(rows[1:], bounds):
+        assert row["stance"] == "left" and row["impulse"] == pytest.approx(bound, abs=0.05)
