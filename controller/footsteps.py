@@ -93,6 +93,7 @@ class FootstepAllocator:
         self.first_side = first_side
         self.decided: list[Footstep] = []
         self._in_place = 0  # consecutive steps that did not move the foot: two of them mean no way forward
+        self._beyond_height: float | None = None  # [m] height change of the last tread refused for it
         self._route: _Route | None = None  # decided from the first feet seen
         self._leg = TRAVEL
         self._edges = len(terrain.edges_x()) > 0
@@ -232,8 +233,7 @@ class FootstepAllocator:
         self._in_place = self._in_place + 1 if moved < 1e-6 else 0
         if self._in_place >= 2:
             raise FootstepError(f"no foothold within {lim.max_length:.3f} m ahead of the feet at "
-                                f"x = {float(feet[pivot_side][0]):.3f} m (treads too short for the sole, or "
-                                f"{lim.height_limits_text()})")
+                                f"x = {float(feet[pivot_side][0]):.3f} m ({self._why_no_foothold()})")
         self.decided.append(step)
         return step
 
@@ -357,6 +357,7 @@ class FootstepAllocator:
         edge (its centre, or as far as `max_length` reaches into it) when within reach, else the farthest
         foothold on the pivot's own tread within `nominal_length`."""
         lim = self.limits
+        self._beyond_height = None
         x_pivot = float(pivot[0])
         h_pivot = float(self.terrain.height_at(x_pivot))
         if goal_x <= x_pivot + 1e-9:
@@ -370,15 +371,26 @@ class FootstepAllocator:
             if lo > x_max:
                 break
             x = min(max(0.5 * (lo + hi), lo), hi, x_max)
-            if x >= floor and lim.height_change_ok(float(self.terrain.height_at(x)) - h_pivot):
+            dz = float(self.terrain.height_at(x)) - h_pivot
+            if x >= floor and lim.height_change_ok(dz):
                 return x
+            if not lim.height_change_ok(dz):
+                self._beyond_height = dz
             break
         x = min(x_pivot + lim.nominal_length, goal_x, self._usable_interval(x_pivot)[1])
         # The goal spot itself is taken even behind the stepping foot: a landing a few mm past it steps back.
         if (x >= floor or x == goal_x) and self.fits(x):
             return x
         raise FootstepError(f"no foothold within {lim.max_length:.3f} m ahead of the feet at "
-                            f"x = {x_pivot:.3f} m (treads too short for the sole, or {lim.height_limits_text()})")
+                            f"x = {x_pivot:.3f} m ({self._why_no_foothold()})")
+
+    def _why_no_foothold(self) -> str:
+        """The reason a refusal gives: the next tread's height change when that was beyond a limit."""
+        lim, dz = self.limits, self._beyond_height
+        if dz is None:
+            return f"treads too short for the sole, or {lim.height_limits_text()}"
+        which, kind, limit = ("above", "rise", lim.max_rise) if dz > 0 else ("below", "drop", lim.drop)
+        return f"the next tread is {abs(dz):.3f} m {which} the pivot foot, beyond the {kind} limit of {limit:.3f} m"
 
     def plan(self, feet: dict[Side, np.ndarray], max_steps: int = 200,
              yaws: dict[Side, float] | None = None) -> list[Footstep]:

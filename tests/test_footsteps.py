@@ -143,7 +143,7 @@ def test_unreachable_goal_exits_2(tmp_path, capsys):
 
 def test_max_drop_limits_steps_down_only():
     """A robot that descends less than it climbs: the same 0.10 m flight is planned up and refused down, with the
-    message naming both limits."""
+    message naming the drop and the limit it exceeds."""
     limits = StepLimits(nominal_length=0.25, max_length=0.32, max_rise=0.12, max_drop=0.08, stance_width=0.17,
                         edge_margin=0.02)
     up = Terrain("stairs", start=0.5, rise=0.10, run=0.30, count=3)
@@ -152,8 +152,8 @@ def test_max_drop_limits_steps_down_only():
     down = Terrain("stairs", start=0.5, rise=-0.10, run=0.30, count=3)
     with pytest.raises(FootstepError) as e:
         FootstepAllocator(down, TALOS_SOLE, limits, (1.7, 0.0)).plan(_feet(down.base_height))
-    assert str(e.value) == ("no foothold within 0.320 m ahead of the feet at x = 0.375 m (treads too short for the "
-                            "sole, or a rise beyond 0.120 m or a drop beyond 0.080 m)")
+    assert str(e.value) == ("no foothold within 0.320 m ahead of the feet at x = 0.375 m (the next tread is 0.100 m "
+                            "below the pivot foot, beyond the drop limit of 0.080 m)")
     assert StepLimits(max_rise=0.12).drop == 0.12  # unset: as max_rise
 
 
@@ -171,7 +171,9 @@ def test_the_profiles_stair_limits(robot, rise, allowed):
     if allowed:
         assert abs(allocator.plan(feet)[-1].p_world[2] - terrain.height_at(2.0)) < 1e-9
     else:
-        with pytest.raises(FootstepError, match="or a rise beyond .* or a drop beyond"):
+        kind, limit = ("rise", limits.max_rise) if rise > 0 else ("drop", limits.drop)
+        with pytest.raises(FootstepError, match=f"the next tread is {abs(rise):.3f} m (above|below) the pivot foot, "
+                                                f"beyond the {kind} limit of {limit:.3f} m"):
             allocator.plan(feet)
 
 
