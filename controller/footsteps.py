@@ -69,6 +69,13 @@ class StepLimits:
         """A step whose landing is dz [m] above its pivot foot (< 0: below) is within the limits."""
         return -self.drop - 1e-12 <= dz <= self.max_rise + 1e-12
 
+    def height_excess(self, dz: float, owner: str = "") -> str:
+        """How a landing dz [m] above its pivot foot (< 0: below) exceeds a limit, for a refusal: '0.130 m below
+        the pivot foot, beyond the [owner ]drop limit of 0.120 m'."""
+        which, kind, limit = ("above", "rise", self.max_rise) if dz > 0 else ("below", "drop", self.drop)
+        return f"{abs(dz):.3f} m {which} the pivot foot, beyond the {owner + ' ' if owner else ''}{kind} limit of " \
+               f"{limit:.3f} m"
+
     def height_limits_text(self) -> str:
         """The height limits as a refusal names them."""
         return f"a rise beyond {self.max_rise:.3f} m" if self.drop == self.max_rise else \
@@ -372,9 +379,10 @@ class FootstepAllocator:
                 break
             x = min(max(0.5 * (lo + hi), lo), hi, x_max)
             dz = float(self.terrain.height_at(x)) - h_pivot
-            if x >= floor and lim.height_change_ok(dz):
+            within = lim.height_change_ok(dz)
+            if x >= floor and within:
                 return x
-            if not lim.height_change_ok(dz):
+            if not within:
                 self._beyond_height = dz
             break
         x = min(x_pivot + lim.nominal_length, goal_x, self._usable_interval(x_pivot)[1])
@@ -389,8 +397,7 @@ class FootstepAllocator:
         lim, dz = self.limits, self._beyond_height
         if dz is None:
             return f"treads too short for the sole, or {lim.height_limits_text()}"
-        which, kind, limit = ("above", "rise", lim.max_rise) if dz > 0 else ("below", "drop", lim.drop)
-        return f"the next tread is {abs(dz):.3f} m {which} the pivot foot, beyond the {kind} limit of {limit:.3f} m"
+        return f"the next tread is {lim.height_excess(dz)}"
 
     def plan(self, feet: dict[Side, np.ndarray], max_steps: int = 200,
              yaws: dict[Side, float] | None = None) -> list[Footstep]:

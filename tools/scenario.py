@@ -743,9 +743,7 @@ def check_footsteps(sc: Scenario, sole: SoleShape | None, start_feet: dict | Non
                                     f"{sc.robot} limit of {max_len} m {got}")
             dz = ground - float(sc.terrain.height_at(pivot[0]))  # the ground's, as the allocator counts it
             if not limits.height_change_ok(dz):
-                which, kind, limit = ("above", "rise", limits.max_rise) if dz > 0 else ("below", "drop", limits.drop)
-                raise ScenarioError(f"{sc.path}: {key}: {abs(dz):.3f} m {which} the pivot foot, beyond the "
-                                    f"{sc.robot} {kind} limit of {limit:.3f} m {got}")
+                raise ScenarioError(f"{sc.path}: {key}: {limits.height_excess(dz, sc.robot)} {got}")
             yaw_pivot = yaws[step.side.other]
             turn = wrap_angle(step.yaw - yaw_pivot)
             mine_from = feet[step.side]
