@@ -39,6 +39,7 @@ TOUCHDOWN_MIN_PROGRESS = 0.5  # share of the swing path's length before which a 
 TOUCHDOWN_GRACE = 0.2  # [s] a swing foot still in the air this long after T is put down where it is
 MODIFIED_ZMP_MARGIN = 0.003  # [m] a modified landing aims the ZMP this far inside the support edge
 REACH_TOLERANCE = 0.005  # [m] a landing demand farther than the reach by more than this is beyond it (step timing)
+EDGE_HEIGHT_TOLERANCE = 0.01  # [m] a swing landing within this of its takeoff height stays on one level
 
 
 class Walker:
@@ -567,6 +568,17 @@ class Walker:
         """[s] from tick k to the swing's landing tick (at least one tick)."""
         return max((self._landing_tick - k) * self.params.dt, self.params.dt)
 
+    def _over_edges(self, p_from: np.ndarray, p_to: np.ndarray, heel: float, toe: float) -> bool:
+        """Whether a swing from p_from to p_to [m] changes height or passes its sole (heel, toe [m]: its world-x
+        extent behind and ahead of the foot point) over a terrain edge."""
+        if abs(float(p_to[2]) - float(p_from[2])) > EDGE_HEIGHT_TOLERANCE:
+            return True
+        if self.ground is None:
+            return False
+        lo = min(float(p_from[0]), float(p_to[0])) - heel
+        hi = max(float(p_from[0]), float(p_to[0])) + toe
+        return bool(np.any((self.ground.edges_x() > lo) & (self.ground.edges_x() < hi)))
+
     def _start_tractor(self, p_world_foot: np.ndarray, k: int, yaw_foot: float = 0.0, reaim: bool = False):
         """A tractor on a new path from the foot's current point and heading yaw_foot [rad] to the current step's
         landing point and heading (tick k). The ground under the sole is taken over the sole's world-x extent
@@ -576,7 +588,10 @@ class Walker:
         yaw_end = yaw_foot + wrap_angle(self.current_step.yaw - yaw_foot)  # the short way round
         heel, toe = sole_x_envelope(p.sole, yaw_foot, yaw_end)
         p_end = np.asarray(self.current_step.p_world, dtype=float) - np.array([0.0, 0.0, p.touchdown_depth])
-        approach = {"approach_height": p.swing_approach_height, "approach_factor": p.swing_approach_factor}
+        factor = p.swing_approach_factor
+        if p.swing_approach_factor_over_edges is not None and self._over_edges(p_world_foot, p_end, heel, toe):
+            factor = p.swing_approach_factor_over_edges
+        approach = {"approach_height": p.swing_approach_height, "approach_factor": factor}
         if reaim or self.ground is None or not p.swing_tow_clearance:
             path = swing_path(p_world_foot, p_end, self.ground, p.swing_clearance + self._swing_extra,
                               heel=heel, toe=toe, **approach)

@@ -225,6 +225,10 @@ class WalkParams:
     # tractor's s: crossed that many times slower, for a gentle touchdown (controller.tractor.ArcLengthPath)
     swing_approach_height: float = 0.0
     swing_approach_factor: float = 1.0
+    # The factor for a swing whose sole passes over a terrain edge or changes height (None: swing_approach_factor):
+    # a slower approach leaves less of the swing's time to its top section, where the towed foot, lagging the
+    # faster tractor, cuts the corners over the edge
+    swing_approach_factor_over_edges: float | None = None
     swing_tow_clearance: bool = False  # raise the swing path until the predicted towed foot clears terrain edges
     # [s] the law's horizon ends this long before the swing's T: the touchdown that ends the step comes about
     # this early (touchdown_depth), and the capture point, moving fast at landing, must be on target by then
@@ -281,11 +285,12 @@ class WbcParams:
     zmp_compensation_measured: float = 0.0  # w
     # Touchdown: the landed foot's IK target starts where the IK had the foot (levelled) and moves to its measured
     # pose with this time constant (0: at once). At once, the IK's solution jumps on the touchdown tick: the joint
-    # targets, and through the differenced dq and ddq the feed-forward torques, jump with it.
-    anchor_time: float = 0.0  # [s]
+    # targets, and through the differenced dq and ddq the feed-forward torques, jump with it (the G1's legs hit
+    # their torque limits so).
+    anchor_time: float = 0.1  # [s]
     # Lift-off: the swing foot's task turns from hard to soft and the IK's solution jumps (a few mrad); with this
     # set, dq is kept on that tick instead of differenced through the jump (a ddq spike of ~100 rad/s^2 otherwise).
-    lift_off_keep_velocity: bool = False
+    lift_off_keep_velocity: bool = True
 
     def __post_init__(self):
         if not self.zmp_reference_max_outside >= 0.0:  # also NaN

@@ -23,10 +23,12 @@ PROFILE = RobotProfile(
     # swing_tow_clearance: at 0.08 m up on 0.35 m treads the towed toe box struck the riser and the G1 fell.
     # From standing the desired ZMP enters the 6 cm wide pivot sole only ~0.52 s into the first step whatever T
     # is, so the first step gets 0.5 s more for a usable swing.
+    # swing_approach_factor 25 on level swings, 3 over edges: as TALOS. lift_off_wait 0.1 s: without it a fast step
+    # lifted the leaving foot on the touchdown tick, still loaded (models/README.md).
     gait=GaitSettings(reach=0.35, swing_clearance=0.05, landing_by_contact=True, touchdown_depth=0.002,
-                      min_swing_duration=0.3, com_filter_rate=50.0, first_step_extra=0.5, cp_offset=True,
-                      swing_approach_height=0.03, swing_approach_factor=3.0, touchdown_lead=0.01,
-                      touchdown_lead_predicted=True,
+                      min_swing_duration=0.3, lift_off_wait=0.1, com_filter_rate=50.0, first_step_extra=0.5,
+                      cp_offset=True, swing_approach_height=0.03, swing_approach_factor=25.0,
+                      swing_approach_factor_over_edges=3.0, touchdown_lead=0.01, touchdown_lead_predicted=True,
                       modify_landing=True, modify_landing_deadband=0.01, modify_landing_min_time=0.2,
                       modify_landing_rate=2.0, modify_landing_tread_margin=0.03, shorten_steps=True,
                       zmp_margin=0.012, transfer_time=0.03, saturated_lift_off=0.01,
@@ -58,16 +60,14 @@ PROFILE = RobotProfile(
     ),
     # com_height_lead_up 1: on a step up the COM rises only as the trailing foot does; rising at lift-off it
     # straightened the trailing knee to its limit within 0.25 s (IK jumps, every leg joint saturated).
-    # anchor_time, lift_off_keep_velocity: no joint-target jump at a touchdown or lift-off (the jumps kicked the
-    # legs to their torque limits); zmp_compensation_time 5 ms follows the swing leg's share of the ZMP (3 ms
-    # swayed with 3 ticks of latency). With these the law's horizon can end at the predicted touchdown.
+    # zmp_compensation_time 5 ms follows the swing leg's share of the ZMP (3 ms swayed with 3 ticks of latency).
     # com_height_lead_down: 0.08 m down, the landing leg arrived stretched (IK singular) and the G1 fell.
     # com_reference_measured, zmp_reference_max_outside 2 cm: after a push the reference COM neither runs off on
     # its own pendulum nor follows a saturated demand off the soles (with saturated_lift_off: 50 of 64 push cells
     # against 43).
     wbc=WbcParams(fixed_joints=r"_(shoulder|elbow|wrist)_", ankle_joints=r"^{side}_ankle_",
                   zmp_compensation_measured=1.0, zmp_compensation_time=0.005, com_height_lead_up=1.0,
-                  anchor_time=0.1, lift_off_keep_velocity=True, com_height_lead_down=True,
+                  com_height_lead_down=True,
                   com_reference_measured=True,
                   zmp_reference_max_outside=0.02),
 )

@@ -55,6 +55,7 @@ class GaitSettings:
     touchdown_depth: float = 0.0  # [m] the swing path ends this far below the landing point: touch down early
     swing_approach_height: float = 0.0  # [m] the swing's final approach within this height of the landing ...
     swing_approach_factor: float = 1.0  # ... is crossed this many times slower in the tractor's s (1: off)
+    swing_approach_factor_over_edges: float | None = None  # ... over a terrain edge or a height change (None: same)
     swing_tow_clearance: bool = False  # raise the swing path until the predicted towed foot clears terrain edges
     min_swing_duration: float = 0.2  # [s] a lift-off later than T minus this delays the landing
     max_swing_speed: float = math.inf  # [m/s] as does one leaving less than the swing path's length / this

@@ -26,10 +26,13 @@ PROFILE = RobotProfile(
     # between the feet; at 0 mm the touchdown comes late (models/README.md).
     # shift_plan_with_landing: after a catch step the next steps keep their stride and stance width instead of
     # stepping back across the push (backward 40 N s held at 3 of 4 onsets, 1 before).
+    # swing_approach_factor 25: the last 3 cm of a level swing crossed 25x slower, the foot lands at 0.1-0.2 m/s; at
+    # 3x a fast step's touchdown (0.5 m/s, 2.4 kN) lifted the robot off its stance foot. Over an edge 3x: at 25x the
+    # towed foot, hurried over the top, struck the edges (24 of 94 random walkways fell) (models/README.md).
     gait=GaitSettings(reach=0.45, swing_clearance=0.04, landing_by_contact=True, touchdown_depth=0.002,
                       min_swing_duration=0.3, lift_off_wait=0.1, com_filter_rate=50.0, cp_offset=True,
                       touchdown_lead_predicted=True,
-                      swing_approach_height=0.03, swing_approach_factor=3.0,
+                      swing_approach_height=0.03, swing_approach_factor=25.0, swing_approach_factor_over_edges=3.0,
                       modify_landing=True, modify_landing_deadband=0.01, modify_landing_min_time=0.1, modify_landing_rate=5.0,
                       modify_landing_tread_margin=0.02, shorten_steps=True, swing_tow_clearance=True,
                       shift_plan_with_landing=True, max_swing_speed=1.2, transfer_time=0.02),

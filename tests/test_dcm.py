@@ -167,13 +167,13 @@ def test_full_body_ten_step_walk_with_dcm(name, ss_mean, scenarios_dir):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("planner,force,survives", [("dcm", 160.0, True), ("dcm", 165.0, False),
-                                                    ("foot_guided", 270.0, True), ("foot_guided", 275.0, False)])
+@pytest.mark.parametrize("planner,force,survives", [("dcm", 170.0, True), ("dcm", 175.0, False),
+                                                    ("foot_guided", 290.0, True), ("foot_guided", 295.0, False)])
 def test_talos_lateral_push_dcm_vs_foot_guided(planner, force, survives, tmp_path, scenarios_dir):
     """0.1 s on the base at mid single support (t = 1.75 s), toward the pivot's outside: DCM tracking survives
-    160 N and falls at 165 N, the foot-guided law (landing-point modification) survives 270 N and falls at 275 N
-    (measured: 1.7x; 165 / 265 N with the 5 mm touchdown depth; 110 / 185 N with the multibody ZMP compensation
-    on the reference's own COP)."""
+    170 N and falls at 175 N, the foot-guided law (landing-point modification) survives 290 N and falls at 295 N
+    (measured: 1.7x; 160 / 270 N before the gentle touchdowns, 165 / 265 N with the 5 mm touchdown depth;
+    110 / 185 N with the multibody ZMP compensation on the reference's own COP)."""
     text = (scenarios_dir / "talos_flat.toml").read_text()
     path = tmp_path / "talos_push.toml"
     path.write_text(text + f'\n[[disturbances]]\nkind = "push"\nstart = 1.75\nduration = 0.1\n'

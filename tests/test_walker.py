@@ -349,3 +349,32 @@ def test_on_ground_with_edges_the_plan_moves_only_across_the_heading(yaw, moved)
     flat._shift_plan(yaw, np.array([0.05, -0.1]))
     np.testing.assert_allclose(flat.steps[2].p_world, steps[2].p_world + np.array([0.05, -0.1, 0.0]), rtol=0,
                                atol=1e-15)
+
+
+def test_a_swing_over_an_edge_or_onto_another_level_takes_the_over_edges_approach_factor():
+    """`swing_approach_factor_over_edges`: a swing whose sole (its world-x extent behind and ahead of the foot
+    point) passes over a terrain edge, or that lands more than EDGE_HEIGHT_TOLERANCE above or below its takeoff,
+    is towed with that approach factor; a level swing on one tread with the plain one."""
+    from controller.gait import EDGE_HEIGHT_TOLERANCE
+
+    terrain = Terrain("stairs", start=0.6, rise=0.10, run=0.30, count=2)  # edges at x = 0.6 and 0.9 m
+    params = WalkParams(swing_approach_height=0.03, swing_approach_factor=25.0,
+                        swing_approach_factor_over_edges=3.0)
+    walker = Walker([Footstep(Side.LEFT, np.array([0.3, 0.1, 0.0]))], params, ground=terrain)
+    heel, toe = params.sole.heel_to_point, params.sole.toe_from_point
+    on_tread = (np.array([0.0, 0.1, 0.0]), np.array([0.3, 0.1, 0.0]))
+    assert not walker._over_edges(*on_tread, heel, toe)
+    assert walker._over_edges(np.array([0.3, 0.1, 0.0]), np.array([0.7, 0.1, 0.1]), heel, toe)  # onto the stair
+    toe_at_edge = 0.6 - toe  # the toe reaches the edge at this foot point
+    assert not walker._over_edges(np.array([0.2, 0.1, 0.0]), np.array([toe_at_edge - 1e-6, 0.1, 0.0]), heel, toe)
+    assert walker._over_edges(np.array([0.2, 0.1, 0.0]), np.array([toe_at_edge + 1e-6, 0.1, 0.0]), heel, toe)
+    level = Walker([], params, ground=None)
+    assert not level._over_edges(np.zeros(3), np.array([0.3, 0.0, EDGE_HEIGHT_TOLERANCE]), heel, toe)
+    assert level._over_edges(np.zeros(3), np.array([0.3, 0.0, 1.01 * EDGE_HEIGHT_TOLERANCE]), heel, toe)
+    # the factor reaches the tractor's path: its final approach is crossed 25x / 3x slower than its length
+    for p_end, factor in ((on_tread[1], 25.0), (np.array([0.7, 0.1, 0.1]), 3.0)):
+        walker.steps = [Footstep(Side.LEFT, p_end)]
+        walker.step_index, walker._landing_tick = 0, 800
+        path = walker._start_tractor(on_tread[0] if factor == 25.0 else np.array([0.3, 0.1, 0.0]), 0)
+        speeds = np.array(path._speeds)
+        assert speeds.max() / speeds.min() == pytest.approx(factor, rel=1e-12)
