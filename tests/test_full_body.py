@@ -472,8 +472,8 @@ def test_talos_walks_on_after_catching_40_n_s_backward(start, scenarios_dir, tmp
 @pytest.mark.parametrize("robot,onsets,bounds", [("talos", (1.25, 1.55, 1.85, 2.15), (27.4, 27.0, 33.2, 51.4)),
                                                  ("g1", (1.45, 1.65, 1.85, 2.05), (None, 8.0, 10.8, 17.9))])
 def test_the_one_step_push_limits_of_the_sweeps_base_walks(scenarios_dir, robot, onsets, bounds):
-    """The limits the README holds against the push sweeps' maps (`footguided push-limits`): TALOS survives
-    every stance-side cell in single support under them and falls in every one above. TALOS's first onset is in
+    """The limits the README holds against the push sweeps' maps (`footguided push-limits`): both robots
+    survive every stance-side cell in single support under them and fall in every one above. TALOS's first onset is in
     single support since its lift-off came earlier (1.234 s; 1.271 s before the gentle touchdowns); the G1's is
     in double support, where either foot may step."""
     from tools.loop import run_scenario
