@@ -573,11 +573,12 @@ class Walker:
         extent behind and ahead of the foot point) over a terrain edge."""
         if abs(float(p_to[2]) - float(p_from[2])) > EDGE_HEIGHT_TOLERANCE:
             return True
-        if self.ground is None:
+        if not self._ground_has_edges:
             return False
         lo = min(float(p_from[0]), float(p_to[0])) - heel
         hi = max(float(p_from[0]), float(p_to[0])) + toe
-        return bool(np.any((self.ground.edges_x() > lo) & (self.ground.edges_x() < hi)))
+        edges = self.ground.edges_x()
+        return bool(np.any((edges > lo) & (edges < hi)))
 
     def _start_tractor(self, p_world_foot: np.ndarray, k: int, yaw_foot: float = 0.0, reaim: bool = False):
         """A tractor on a new path from the foot's current point and heading yaw_foot [rad] to the current step's

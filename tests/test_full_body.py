@@ -283,21 +283,21 @@ def test_talos_swings_no_faster_than_its_max_swing_speed(tmp_path, monkeypatch):
     from controller.types import EventKind
     from conftest import single_support_windows
 
+    def swing_speeds(result) -> list[float]:
+        """[m/s] each swing's path length (as planned at lift-off) over its time in the air."""
+        paths = [np.asarray(e.data["path"]) for e in result.walker.events if e.kind is EventKind.LIFT_OFF]
+        return [float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()) / ((land - lift) * sc.dt)
+                for path, (lift, land) in zip(paths, single_support_windows(result.walker.events))]
+
     walk = {"step_duration": 0.6, "step_length": 0.3, "goal": [2.0, 0.0]}
     sc = parse({"name": "fast", "robot": "talos", "walk": walk}, tmp_path / "fast.toml")
     r = run_scenario(sc)
     assert r.completed, r.fall_reason
-    paths = [np.asarray(e.data["path"]) for e in r.walker.events if e.kind is EventKind.LIFT_OFF]
     speed = r.walker.params.max_swing_speed
-    for path, (lift, land) in zip(paths, single_support_windows(r.walker.events)):
-        length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
-        assert length / ((land - lift) * sc.dt) < 1.05 * speed, (lift, land, length)
+    bounded = swing_speeds(r)
+    assert bounded and max(bounded) < 1.05 * speed, bounded
     _with_profile(monkeypatch, "talos", gait={"max_swing_speed": float("inf")})
-    r = run_scenario(sc)
-    unbounded = [np.asarray(e.data["path"]) for e in r.walker.events if e.kind is EventKind.LIFT_OFF]
-    speeds = [float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()) / ((land - lift) * sc.dt)
-              for path, (lift, land) in zip(unbounded, single_support_windows(r.walker.events))]
-    assert max(speeds) > 1.1 * speed
+    assert max(swing_speeds(run_scenario(sc))) > 1.1 * speed
 
 
 def test_same_scenario_same_result(scenarios_dir):

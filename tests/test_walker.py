@@ -372,9 +372,9 @@ def test_a_swing_over_an_edge_or_onto_another_level_takes_the_over_edges_approac
     assert not level._over_edges(np.zeros(3), np.array([0.3, 0.0, EDGE_HEIGHT_TOLERANCE]), heel, toe)
     assert level._over_edges(np.zeros(3), np.array([0.3, 0.0, 1.01 * EDGE_HEIGHT_TOLERANCE]), heel, toe)
     # the factor reaches the tractor's path: its final approach is crossed 25x / 3x slower than its length
-    for p_end, factor in ((on_tread[1], 25.0), (np.array([0.7, 0.1, 0.1]), 3.0)):
+    for p_from, p_end, factor in (*on_tread, 25.0), (np.array([0.3, 0.1, 0.0]), np.array([0.7, 0.1, 0.1]), 3.0):
         walker.steps = [Footstep(Side.LEFT, p_end)]
         walker.step_index, walker._landing_tick = 0, 800
-        path = walker._start_tractor(on_tread[0] if factor == 25.0 else np.array([0.3, 0.1, 0.0]), 0)
+        path = walker._start_tractor(p_from, 0)
         speeds = np.array(path._speeds)
         assert speeds.max() / speeds.min() == pytest.approx(factor, rel=1e-12)
