@@ -167,13 +167,14 @@ def test_full_body_ten_step_walk_with_dcm(name, ss_mean, scenarios_dir):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("planner,force,survives", [("dcm", 170.0, True), ("dcm", 175.0, False),
-                                                    ("foot_guided", 290.0, True), ("foot_guided", 295.0, False)])
+@pytest.mark.parametrize("planner,force,survives", [("dcm", 175.0, True), ("dcm", 180.0, False),
+                                                    ("foot_guided", 285.0, True), ("foot_guided", 300.0, False)])
 def test_talos_lateral_push_dcm_vs_foot_guided(planner, force, survives, tmp_path, scenarios_dir):
     """0.1 s on the base at mid single support (t = 1.75 s), toward the pivot's outside: DCM tracking survives
-    170 N and falls at 175 N, the foot-guided law (landing-point modification) survives 290 N and falls at 295 N
-    (measured: 1.7x; 160 / 270 N before the gentle touchdowns, 165 / 265 N with the 5 mm touchdown depth;
-    110 / 185 N with the multibody ZMP compensation on the reference's own COP)."""
+    175 N and falls from 180 N; the foot-guided law (landing-point modification) survives every force from 250 to
+    285 N, falls at 290 N, survives 295 N and falls from 300 N (measured, 10 N steps to 285 N: 1.6-1.7x). Before
+    TALOS's 4 ms multibody ZMP compensation 170 / 290 N, before the gentle touchdowns 160 / 270 N, with the 5 mm
+    touchdown depth 165 / 265 N, with the compensation on the reference's own COP 110 / 185 N."""
     text = (scenarios_dir / "talos_flat.toml").read_text()
     path = tmp_path / "talos_push.toml"
     path.write_text(text + f'\n[[disturbances]]\nkind = "push"\nstart = 1.75\nduration = 0.1\n'

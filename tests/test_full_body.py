@@ -274,6 +274,24 @@ def test_talos_walks_fast_steps(tmp_path, step_length, goal):
 
 
 @pytest.mark.slow
+def test_talos_follows_the_swing_legs_share_of_the_zmp_at_t_0_7_s(tmp_path, monkeypatch):
+    """0.25 m steps at T 0.7 s: in mid-swing the towed foot's forward acceleration swings by ~20 m/s^2 within ~30
+    ms, and the COP it moves is followed by the multibody ZMP compensation. At 4 ms (TALOS's profile) the walk's
+    single-support ZMP error is within the issue's 20 mm p95 (measured 15.0 mm); at the 10 ms it had before, not
+    (25.2 mm)."""
+    from tools.summary import summarise
+
+    walk = {"step_duration": 0.7, "step_length": 0.25, "goal": [2.0, 0.0]}
+    sc = parse({"name": "fast", "robot": "talos", "walk": walk}, tmp_path / "fast.toml")
+    fast = summarise(run_scenario(sc))
+    assert fast["completed"], fast["fall_reason"]
+    assert fast["zmp_tracking"]["single_support"]["p95"] < 0.017
+    _with_profile(monkeypatch, "talos", wbc={"zmp_compensation_time": 0.01})
+    slow = summarise(run_scenario(sc))
+    assert slow["zmp_tracking"]["single_support"]["p95"] > 0.022
+
+
+@pytest.mark.slow
 def test_talos_swings_no_faster_than_its_max_swing_speed(tmp_path, monkeypatch):
     """0.30 m steps at T 0.6 s, the longest and fastest of the flat family: a lift-off late in a step used to leave
     min_swing_duration (0.3 s) for a 0.6-0.7 m swing, the foot towed at ~2-2.7 m/s on average (~5 m/s at its
@@ -469,7 +487,7 @@ def test_talos_walks_on_after_catching_40_n_s_backward(start, scenarios_dir, tmp
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("robot,onsets,bounds", [("talos", (1.25, 1.55, 1.85, 2.15), (27.4, 27.0, 33.2, 51.4)),
+@pytest.mark.parametrize("robot,onsets,bounds", [("talos", (1.25, 1.55, 1.85, 2.15), (26.9, 26.9, 33.2, 51.5)),
                                                  ("g1", (1.45, 1.65, 1.85, 2.05), (None, 8.0, 10.8, 17.9))])
 def test_the_one_step_push_limits_of_the_sweeps_base_walks(scenarios_dir, robot, onsets, bounds):
     """The limits the README holds against the push sweeps' maps (`footguided push-limits`): both robots
