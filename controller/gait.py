@@ -78,6 +78,7 @@ class Walker:
         self._lift_tick = 0
         self.tractor: VirtualTractor | None = None
         self._extension_failed_reported = False
+        self._landing_rate_limited = False  # the current step's last landing modification was cut by its rate
         self._saturated_ds_ticks = 0  # consecutive double-support ticks of a saturated law (saturated_lift_off)
         self.max_zmp_outside_support = 0.0  # [m], of the desired ZMP before any clipping
         self.saturated_ticks = 0  # ticks whose desired ZMP stayed outside the support region after extension
@@ -314,6 +315,7 @@ class Walker:
         self.step_index += 1
         self.tractor = None
         self._extension_failed_reported = False
+        self._landing_rate_limited = False
         self._step_start_tick = k
         self._landing_tick = k + self._ticks(self.params.step_duration)
 
@@ -443,10 +445,12 @@ class Walker:
         return zmp, com_acc, region, max(region.signed_distance(zmp), 0.0)
 
     def _may_modify(self, ctx, outside: float) -> bool:
-        """Landing-point modification is on, the ZMP is out by more than the dead band, and time is left."""
+        """Landing-point modification is on, the ZMP is out by more than the dead band, and time is left, or a
+        modification the rate limit cut short is still under way (a step shortened to modify_landing_min_time
+        would otherwise land where one tick's rate let it)."""
         p = self.params
         return (p.modify_landing and outside > p.modify_landing_deadband
-                and ctx.remaining_ticks * p.dt >= p.modify_landing_min_time)
+                and (ctx.remaining_ticks * p.dt >= p.modify_landing_min_time or self._landing_rate_limited))
 
     def _modify_landing(self, k, ctx, zmp, com_acc, region, outside, yaw_pivot: float):
         """Move the landing point so that the law's ZMP becomes the support point nearest its demand."""
@@ -469,6 +473,7 @@ class Walker:
         if math.isfinite(p.modify_landing_rate):
             move = target - old
             limit, dist = p.modify_landing_rate * p.dt, float(np.linalg.norm(move))
+            self._landing_rate_limited = dist > limit
             if dist > limit:
                 target = old + move * (limit / dist)
         target = landing.reachable_landing(target, ctx.p_pivot, step.side, p.sole, p.max_step_length,

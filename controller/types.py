@@ -209,7 +209,9 @@ class WalkParams:
     # robot's desired ZMP grazes the sole edge by millimetres, and early in a step the law's sensitivity to the
     # landing point is ~e^(zeta T)/2: a 2 mm excursion would move the landing centimetres.
     modify_landing_deadband: float = 0.0  # [m] the desired ZMP must be this far outside the support to move it
-    modify_landing_min_time: float = 0.0  # [s] no modification with less time than this left (too late to re-aim)
+    # [s] no modification starts with less time than this left (too late to re-aim); one that modify_landing_rate
+    # cut short goes on
+    modify_landing_min_time: float = 0.0
     modify_landing_rate: float = math.inf  # [m/s] the most the landing point moves per second
     modify_landing_tread_margin: float = 0.0  # [m] a modified sole stays this far inside its tread's edges
     # the steps after a modified landing move with it: sideways (in that step's heading) always, along the heading
@@ -283,6 +285,11 @@ class WbcParams:
     # Measured-ZMP compensation, off at 0: eps low-passes (w * measured COP + (1 - w) * the reference's
     # inverse-dynamics COP) - the model's input, so the reference shifts until the MEASURED COP is on the desired.
     zmp_compensation_measured: float = 0.0  # w
+    # [s] > 0: the rest of the measured COP enters too, through a complementary filter: a low-pass with this time
+    # constant of (1 - w) * (measured COP - the reference's COP) is added to the target, so that what the model
+    # misses (a push, a late or weak actuator) is carried in full, but that share without the sensor's delay and
+    # noise at the fast zmp_compensation_time (0: off, the blend above alone)
+    zmp_compensation_bias_time: float = 0.0
     # Touchdown: the landed foot's IK target starts where the IK had the foot (levelled) and moves to its measured
     # pose with this time constant (0: at once). At once, the IK's solution jumps on the touchdown tick: the joint
     # targets, and through the differenced dq and ddq the feed-forward torques, jump with it (the G1's legs hit
@@ -296,5 +303,8 @@ class WbcParams:
         if not self.zmp_reference_max_outside >= 0.0:  # also NaN
             raise ValueError(f"WbcParams.zmp_reference_max_outside must be >= 0 m, inf for off "
                              f"(got {self.zmp_reference_max_outside!r})")
+        if not (math.isfinite(self.zmp_compensation_bias_time) and self.zmp_compensation_bias_time >= 0.0):
+            raise ValueError(f"WbcParams.zmp_compensation_bias_time must be finite and >= 0 s "
+                             f"(got {self.zmp_compensation_bias_time!r})")
         if not (math.isfinite(self.anchor_time) and self.anchor_time >= 0.0):
             raise ValueError(f"WbcParams.anchor_time must be finite and >= 0 s (got {self.anchor_time!r})")

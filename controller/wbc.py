@@ -5,7 +5,8 @@ Per 1 ms tick (`WholeBodyController.update`):
    the law minus `eps`, the multibody ZMP compensation: eps is a low-pass (time constant
    `zmp_compensation_time`) of (COP of the reference's inverse-dynamics wrench - the model's input ZMP), so
    that the whole-body reference, swing leg and all, puts its multibody ZMP on the desired ZMP (with
-   `zmp_compensation_measured` the measured COP takes the reference's COP's place: the robot's own). The law itself
+   `zmp_compensation_measured` the measured COP takes that share of the reference's COP's place: the robot's
+   own; with `zmp_compensation_bias_time` the rest of it enters too, low-passed: a complementary filter). The law itself
    runs on the MEASURED COM relative to the measured support foot (controller.gait): the closed loop is
    measured state -> law -> reference -> robot. With `com_reference_measured` the model's acceleration is taken
    at the measured COM, and with `zmp_reference_max_outside` the desired ZMP that drives it (and splits the
@@ -197,6 +198,9 @@ class WholeBodyController:
         tf, tc = params.acceleration_filter_time, params.zmp_compensation_time
         self._acc_alpha = dt / (tf + dt) if tf > 0 else 1.0
         self._eps_alpha = dt / (tc + dt) if tc > 0 else 0.0
+        tb = params.zmp_compensation_bias_time
+        self._bias_alpha = dt / (tb + dt) if tb > 0 else 0.0
+        self.cop_bias = np.zeros(2)  # [m] low-passed (1 - w) * (measured COP - the reference's COP), world frame
         self._height_alpha = dt / (params.com_height_time + dt)
 
     # ---- feet -----------------------------------------------------------------------------------------
@@ -306,8 +310,12 @@ class WholeBodyController:
         elif self._eps_alpha > 0.0 and self._zmp_input is not None and ff.cop[0] == ff.cop[0]:  # not NaN
             target = ff.cop[:2]
             w = p.zmp_compensation_measured
-            if w > 0.0 and cop is not None and cop[0] == cop[0]:  # not NaN
+            if cop is not None and cop[0] == cop[0]:  # not NaN
+                if self._bias_alpha > 0.0:
+                    self.cop_bias += self._bias_alpha * ((1.0 - w) * (cop[:2] - target) - self.cop_bias)
                 target = (1.0 - w) * target + w * cop[:2]
+            if self._bias_alpha > 0.0:
+                target = target + self.cop_bias  # held while the COP is unmeasured (in the air)
             self.eps += self._eps_alpha * (target - self._zmp_input - self.eps)
             bound = p.zmp_compensation_max  # np.clip costs ~4 us on a 2-vector
             self.eps[0] = min(max(float(self.eps[0]), -bound), bound)

@@ -66,7 +66,7 @@ class GaitSettings:
     touchdown_lead_predicted: bool = False  # instead: from the towed foot predicted at each lift-off
     modify_landing: bool = True  # move the landing point when no duration extension keeps the ZMP inside
     modify_landing_deadband: float = 0.0  # [m] only when the desired ZMP is this far outside the support
-    modify_landing_min_time: float = 0.0  # [s] not with less time than this left
+    modify_landing_min_time: float = 0.0  # [s] none starts with less time than this left (one under way goes on)
     modify_landing_rate: float = math.inf  # [m/s] the most the landing point moves per second
     modify_landing_tread_margin: float = 0.0  # [m] a modified sole stays this far inside its tread's edges
     shift_plan_with_landing: bool = False  # the steps after a modified landing move with it (stance width kept)

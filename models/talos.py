@@ -57,9 +57,11 @@ PROFILE = RobotProfile(
         JointGroup(r"^gripper_", natural_frequency=44.72, damping_ratio=0.4472, armature=0.01),
     ),
     # zmp_compensation_time 4 ms: the swing foot's forward acceleration swings by ~20 m/s^2 in ~30 ms in mid-swing on
-    # fast steps, and the 10 ms filter followed the COP it moves late (models/README.md).
+    # fast steps, and a 10 ms filter followed the COP it moves late. Its target is half the measured COP, half the
+    # reference's own; the other half of the measured COP comes in through a 10 ms bias, so that a push is borne
+    # in full but the fast filter passes on only half the sensor's delay (models/README.md).
     wbc=WbcParams(fixed_joints=r"^(arm|gripper|head)_", ankle_joints=r"^leg_{side}_[56]_joint",
                   zmp_compensation_hold=0.0, zmp_compensation_reset=False, com_height_lead_down=True,
-                  com_height_lead_up=1.0, com_height_max_acceleration=2.0, zmp_compensation_measured=1.0,
-                  zmp_compensation_time=0.004),
+                  com_height_lead_up=1.0, com_height_max_acceleration=2.0, zmp_compensation_measured=0.5,
+                  zmp_compensation_time=0.004, zmp_compensation_bias_time=0.010),
 )

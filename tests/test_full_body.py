@@ -274,21 +274,43 @@ def test_talos_walks_fast_steps(tmp_path, step_length, goal):
 
 
 @pytest.mark.slow
-def test_talos_follows_the_swing_legs_share_of_the_zmp_at_t_0_7_s(tmp_path, monkeypatch):
-    """0.25 m steps at T 0.7 s: in mid-swing the towed foot's forward acceleration swings by ~20 m/s^2 within ~30
-    ms, and the COP it moves is followed by the multibody ZMP compensation. At 4 ms (TALOS's profile) the walk's
-    single-support ZMP error is within the issue's 20 mm p95 (measured 15.0 mm); at the 10 ms it had before, not
-    (25.2 mm)."""
+def test_talos_follows_the_swing_legs_share_of_the_zmp_and_bears_a_late_estimate_and_a_push(tmp_path, monkeypatch):
+    """The multibody ZMP compensation's target is half the measured COP, half the reference's own, and the other
+    half of the measured COP comes in through a 10 ms bias (TALOS's profile, 4 ms filter). On 0.25 m steps at T
+    0.7 s it follows the COP that the towed foot moves in mid-swing within the issue's 20 mm p95 (measured 13.7
+    mm). On a walk whose estimate and COP come 3 ticks late the single-support p95 is 14.1 mm; from the measured
+    COP alone (the profile before) the filter passed on all the delay: 23.5 mm. A lateral push of 30 N s toward
+    the stance side late in the step is borne; without the bias the reference's COP, which does not see the
+    push, holds half the target and the walk falls."""
+    import tomllib
+
+    from conftest import SCENARIOS
     from tools.summary import summarise
 
-    walk = {"step_duration": 0.7, "step_length": 0.25, "goal": [2.0, 0.0]}
-    sc = parse({"name": "fast", "robot": "talos", "walk": walk}, tmp_path / "fast.toml")
-    fast = summarise(run_scenario(sc))
-    assert fast["completed"], fast["fall_reason"]
-    assert fast["zmp_tracking"]["single_support"]["p95"] < 0.017
-    _with_profile(monkeypatch, "talos", wbc={"zmp_compensation_time": 0.01})
-    slow = summarise(run_scenario(sc))
-    assert slow["zmp_tracking"]["single_support"]["p95"] > 0.022
+    def walk(data: dict) -> dict:
+        return summarise(run_scenario(parse(data, tmp_path / "walk.toml")))
+
+    def ss_p95(data: dict) -> float:
+        summary = walk(data)
+        assert summary["completed"], summary["fall_reason"]
+        return summary["zmp_tracking"]["single_support"]["p95"]
+
+    def base(name: str) -> dict:
+        with open(SCENARIOS / "sweeps" / "bases" / name, "rb") as f:
+            return tomllib.load(f)
+
+    fast = {"name": "fast", "robot": "talos", "walk": {"step_duration": 0.7, "step_length": 0.25, "goal": [2.0, 0.0]}}
+    assert ss_p95(fast) < 0.016
+    late = base("talos_flat_mismatch.toml")  # the nominal model, a noisy estimate
+    late["disturbances"][1]["ticks"] = 3  # the estimate and the measured COP 3 ticks late
+    assert ss_p95(late) < 0.016
+    pushed = base("talos_flat_impulse.toml")
+    pushed["disturbances"][0].update(impulse=[0.0, 30.0, 0.0], start=2.15)  # to the left, the right foot swinging
+    assert walk(pushed)["completed"]
+    _with_profile(monkeypatch, "talos", wbc={"zmp_compensation_bias_time": 0.0})
+    assert not walk(pushed)["completed"]
+    _with_profile(monkeypatch, "talos", wbc={"zmp_compensation_measured": 1.0})
+    assert ss_p95(late) > 0.020
 
 
 @pytest.mark.slow
@@ -375,6 +397,15 @@ def test_a_negative_anchor_time_is_refused():
     with pytest.raises(ValueError) as e:
         WbcParams(anchor_time=-0.1)
     assert str(e.value) == "WbcParams.anchor_time must be finite and >= 0 s (got -0.1)"
+
+
+@pytest.mark.parametrize("value", [-0.01, float("nan"), float("inf")])
+def test_a_cop_bias_time_that_is_not_a_time_is_refused(value):
+    from controller.types import WbcParams
+
+    with pytest.raises(ValueError) as e:
+        WbcParams(zmp_compensation_bias_time=value)
+    assert str(e.value) == f"WbcParams.zmp_compensation_bias_time must be finite and >= 0 s (got {value!r})"
 
 
 def test_talos_reports_the_capture_point_error_at_touchdown_and_at_the_law_horizon(talos_smoke):
@@ -487,7 +518,7 @@ def test_talos_walks_on_after_catching_40_n_s_backward(start, scenarios_dir, tmp
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("robot,onsets,bounds", [("talos", (1.25, 1.55, 1.85, 2.15), (26.9, 26.9, 33.2, 51.5)),
+@pytest.mark.parametrize("robot,onsets,bounds", [("talos", (1.25, 1.55, 1.85, 2.15), (27.3, 27.0, 33.2, 51.4)),
                                                  ("g1", (1.45, 1.65, 1.85, 2.05), (None, 8.0, 10.8, 17.9))])
 def test_the_one_step_push_limits_of_the_sweeps_base_walks(scenarios_dir, robot, onsets, bounds):
     """The limits the README holds against the push sweeps' maps (`footguided push-limits`): both robots

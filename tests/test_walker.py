@@ -237,6 +237,27 @@ def test_a_push_beyond_the_legs_reach_shortens_the_step(calm, tmp_path, monkeypa
     assert not run_scenario(sc).completed
 
 
+def test_a_landing_move_cut_by_its_rate_goes_on_with_less_than_the_min_time_left(calm, tmp_path, monkeypatch):
+    """The push of the step-timing test with modify_landing_min_time 0.3 s and modify_landing_rate 1 m/s: the step
+    is shortened to 0.301 s left, so the landing that catches the push (0.11 m further out) cannot be reached
+    within the rate before less than the minimum time is left. The move goes on at the rate after that: the
+    capture point lands on its target (measured 3e-17 m) and the walk completes. Stopped there, the landing
+    stayed 0.11 m short, the capture point 92 mm off, and the walk fell."""
+    min_time, rate = 0.3, 1.0
+    _with_params(monkeypatch, max_step_length=0.3, shorten_steps=True, modify_landing_min_time=min_time,
+                 modify_landing_rate=rate)
+    r = run_scenario(_scenario(tmp_path, 0.8, STEPS, [_push(_centred_push_tick(calm, 2), calm.trace.dt, -20.0)]))
+    assert r.completed
+    dt = r.trace.dt
+    landing_tick = [e.tick for e in r.walker.events if e.kind is EventKind.LANDING][1]
+    late = [e for e in r.walker.events
+            if e.kind is EventKind.LANDING_MODIFIED and 0 < (landing_tick - e.tick) * dt < min_time - dt]
+    moved = abs(late[-1].data["new"][1] - late[0].data["old"][1]) if late else 0.0
+    assert moved > 0.1  # measured 0.112 m, at most rate * dt per tick
+    assert all(math.dist(e.data["old"], e.data["new"]) <= rate * dt + 1e-12 for e in late)
+    assert r.walker.landings[1].cp_error < 1e-9
+
+
 def test_a_zmp_margin_that_leaves_no_sole_is_refused():
     from controller.gait import Walker
     from controller.types import WalkParams
