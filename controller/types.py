@@ -303,8 +303,7 @@ class WbcParams:
         if not self.zmp_reference_max_outside >= 0.0:  # also NaN
             raise ValueError(f"WbcParams.zmp_reference_max_outside must be >= 0 m, inf for off "
                              f"(got {self.zmp_reference_max_outside!r})")
-        if not (math.isfinite(self.zmp_compensation_bias_time) and self.zmp_compensation_bias_time >= 0.0):
-            raise ValueError(f"WbcParams.zmp_compensation_bias_time must be finite and >= 0 s "
-                             f"(got {self.zmp_compensation_bias_time!r})")
-        if not (math.isfinite(self.anchor_time) and self.anchor_time >= 0.0):
-            raise ValueError(f"WbcParams.anchor_time must be finite and >= 0 s (got {self.anchor_time!r})")
+        for name in ("zmp_compensation_bias_time", "anchor_time"):  # [s] time constants, 0 for off
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"WbcParams.{name} must be finite and >= 0 s (got {value!r})")
