@@ -22,7 +22,9 @@ it never integrates the plant.
 
 from __future__ import annotations
 
+import collections
 import math
+import statistics
 import time
 
 import numpy as np
@@ -58,8 +60,13 @@ class Walker:
                              f"{params.sole.length} x {params.sole.width} m sole)")
         self._law_sole = SoleShape(params.sole.length - 2.0 * m, params.sole.width - 2.0 * m,
                                    params.sole.heel_to_point - m)
-        if not (math.isfinite(params.transfer_time) and params.transfer_time >= 0.0):
-            raise ValueError(f"transfer_time must be finite and >= 0 s (got {params.transfer_time!r})")
+        w = params.touchdown_lead_window
+        if isinstance(w, bool) or not isinstance(w, int) or w < 0:
+            raise ValueError(f"touchdown_lead_window must be a whole number of steps >= 0 (got {w!r})")
+        for name in ("transfer_time", "lift_off_unloaded_time"):
+            value = getattr(params, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{name} must be finite and >= 0 s (got {value!r})")
         if not params.max_swing_speed > 0.0:  # also NaN
             raise ValueError(f"max_swing_speed must be > 0 m/s, inf for off (got {params.max_swing_speed!r})")
         if not params.saturated_lift_off > 0.0:  # also NaN
@@ -78,8 +85,9 @@ class Walker:
         self._lift_tick = 0
         self.tractor: VirtualTractor | None = None
         self._extension_failed_reported = False
-        self._landing_rate_limited = False  # the current step's last landing modification was cut by its rate
+        self._landing_rate_limited = False  # this step's last landing modification was cut by its rate
         self._saturated_ds_ticks = 0  # consecutive double-support ticks of a saturated law (saturated_lift_off)
+        self._unloaded_ticks = 0  # consecutive double-support ticks the leaving foot has been measured unloaded
         self.max_zmp_outside_support = 0.0  # [m], of the desired ZMP before any clipping
         self.saturated_ticks = 0  # ticks whose desired ZMP stayed outside the support region after extension
         self.rest_goal: np.ndarray | None = None
@@ -88,6 +96,11 @@ class Walker:
         self._step_extension_ticks = 0  # ticks added to the current step by extensions
         self.tick_ns = {"law": 0, "swing": 0}  # wall time of the last tick's law and swing stages [ns]
         self._lead_ticks = self._ticks(params.touchdown_lead)  # the law's horizon ends this early
+        self._lead_predicted = self._lead_ticks  # [ticks] the current step's lead before the correction
+        self._swing_over_edges = False  # the current swing, at its lift-off, passes an edge or changes height
+        # [ticks] how early each of the last touchdown_lead_window touchdowns came on its prediction, at first 0
+        # each (the model trusted): a correction needs most of the window, one re-timed step moves none
+        self._lead_errors = collections.deque([0] * params.touchdown_lead_window, maxlen=params.touchdown_lead_window)
         self._p_takeoff: np.ndarray | None = None  # [m] where the swing foot lifted off
         self._cp_error_scheduled: float | None = None  # [m] |CP - target| when the law's horizon ended
         # (tick, target [m], pivot ground [m], landing event data) of a law's horizon ending after its touchdown
@@ -186,8 +199,9 @@ class Walker:
         self._saturated_ds_ticks = self._saturated_ds_ticks + 1 if (
             self.planner.extends and outside > p.modify_landing_deadband) else 0
         saturated = self._saturated_ds_ticks * p.dt >= p.saturated_lift_off
+        self._unloaded_ticks = 0 if est.foot_contact[self.current_step.side] else self._unloaded_ticks + 1
         if overdue or saturated or (pivot_sole.contains(zmp) and self.planner.may_lift_off(ctx, pivot_sole)
-                                    and self._unloaded(k, est)):
+                                    and self._unloaded(k)):
             if overdue:
                 self.record_event(k, EventKind.LIFT_OFF_OVERDUE, waited=(k - self._step_start_tick) * p.dt)
             elif saturated:
@@ -228,14 +242,14 @@ class Walker:
                   + 2.0 * p.swing_clearance)
         return max(ticks, int(math.ceil(length / (p.max_swing_speed * p.dt))))
 
-    def _unloaded(self, k: int, est: Estimate) -> bool:
-        """The foot about to lift carries no weight any more (its measured contact is off), or `lift_off_wait` [s]
-        is over since the step began: lifted while loaded, the foot takes its share of the weight with it and the
-        pivot's centre of pressure jumps."""
-        wait = self.params.lift_off_wait
-        if wait <= 0.0 or k - self._step_start_tick >= self._ticks(wait):
+    def _unloaded(self, k: int) -> bool:
+        """The foot about to lift carries no weight any more (its measured contact off for `lift_off_unloaded_time`
+        [s], at least one tick), or `lift_off_wait` [s] is over since the step began: lifted while loaded, the
+        foot takes its share of the weight with it and the pivot's centre of pressure jumps."""
+        p = self.params
+        if p.lift_off_wait <= 0.0 or k - self._step_start_tick >= self._ticks(p.lift_off_wait):
             return True
-        return not est.foot_contact[self.current_step.side]
+        return self._unloaded_ticks >= max(self._ticks(p.lift_off_unloaded_time), 1)
 
     # ---- SINGLE_SUPPORT ---------------------------------------------------------------------------
     def _enter_single_support(self, k: int, est: Estimate) -> None:
@@ -245,10 +259,17 @@ class Walker:
         path = self._start_tractor(self._p_takeoff, k, self._yaw_takeoff)
         self._lift_tick = k
         p = self.params
+        duration = self._swing_time_left(k)
+        lead = self._ticks(p.touchdown_lead)
         if p.touchdown_lead_predicted:  # the law's horizon ends when the towed foot is predicted to touch down
-            duration = self._swing_time_left(k)
             touch = predicted_touchdown(path, duration, p.touchdown_depth, p.tractor_mass, p.tractor_alpha)
-            self._lead_ticks = self._ticks(duration - touch)
+            lead = self._ticks(duration - touch)
+        self._lead_predicted = lead
+        # learnt on level swings, for level swings: over an edge or a height change the foot lands otherwise
+        level = not self._swing_over_edges
+        correction = int(round(statistics.median(self._lead_errors))) if self._lead_errors and level else 0
+        # at least one tick of horizon left at the lift-off, and none past the swing's end
+        self._lead_ticks = min(max(lead + correction, 0), max(self._ticks(duration) - 1, 0))
         self.record_event(k, EventKind.LIFT_OFF, foot=swing.value, path=path.sample(48))
 
     def _run_single_support(self, k: int, est: Estimate) -> Command:
@@ -307,6 +328,8 @@ class Walker:
                           cp_target=cp_target.tolist(), cp_target_error=float(np.linalg.norm(cp - cp_target)),
                           scheduled_tick=self._landing_tick - self._lead_ticks,
                           cp_target_error_scheduled=self._cp_error_scheduled)
+        if self.params.touchdown_lead_window > 0 and not self._swing_over_edges:  # ticks before the predicted one
+            self._lead_errors.append(self._landing_tick - self._lead_predicted - k)
         if self._cp_error_scheduled is None:  # touchdown first: the CP is compared with this target then
             self._scheduled_after = (self._landing_tick - self._lead_ticks, cp_target,
                                      float(est.p_world_foot[step.side.other][2]), self.events[-1].data)
@@ -316,6 +339,7 @@ class Walker:
         self.tractor = None
         self._extension_failed_reported = False
         self._landing_rate_limited = False
+        self._unloaded_ticks = 0
         self._step_start_tick = k
         self._landing_tick = k + self._ticks(self.params.step_duration)
 
@@ -445,9 +469,11 @@ class Walker:
         return zmp, com_acc, region, max(region.signed_distance(zmp), 0.0)
 
     def _may_modify(self, ctx, outside: float) -> bool:
-        """Landing-point modification is on, the ZMP is out by more than the dead band, and time is left, or a
-        modification the rate limit cut short is still under way (a step shortened to modify_landing_min_time
-        would otherwise land where one tick's rate let it)."""
+        """Landing-point modification is on, the ZMP is out by more than the dead band, and time is left, or this
+        step's last modification was cut short by the rate limit: its landing is still owed, and the step may go
+        on moving it (at the rate) until the touchdown, also after the ZMP came back within the dead band for a
+        while (a step shortened to modify_landing_min_time would otherwise land where one tick's rate let it).
+        A step whose modifications all completed starts none with less than modify_landing_min_time left."""
         p = self.params
         return (p.modify_landing and outside > p.modify_landing_deadband
                 and (ctx.remaining_ticks * p.dt >= p.modify_landing_min_time or self._landing_rate_limited))
@@ -594,8 +620,11 @@ class Walker:
         yaw_end = yaw_foot + wrap_angle(self.current_step.yaw - yaw_foot)  # the short way round
         heel, toe = sole_x_envelope(p.sole, yaw_foot, yaw_end)
         p_end = np.asarray(self.current_step.p_world, dtype=float) - np.array([0.0, 0.0, p.touchdown_depth])
+        over_edges = self._over_edges(p_world_foot, p_end, heel, toe)
+        if not reaim:
+            self._swing_over_edges = over_edges
         factor = p.swing_approach_factor
-        if p.swing_approach_factor_over_edges is not None and self._over_edges(p_world_foot, p_end, heel, toe):
+        if p.swing_approach_factor_over_edges is not None and over_edges:
             factor = p.swing_approach_factor_over_edges
         approach = {"approach_height": p.swing_approach_height, "approach_factor": factor}
         if reaim or self.ground is None or not p.swing_tow_clearance:

@@ -198,6 +198,9 @@ class WalkParams:
     # [s] up to this long after a touchdown, lift-off also waits until the foot that leaves is measured unloaded
     # (its contact off): the desired ZMP on the pivot sole does not yet mean the weight is there (0: off)
     lift_off_wait: float = 0.0
+    # [s] ... and the leaving foot must have been measured unloaded this long without a break: one tick of a
+    # contact force that chatters as the other foot's touchdown settles is not the weight gone (0: one tick)
+    lift_off_unloaded_time: float = 0.0
     # [s] a double support whose desired ZMP has stayed over modify_landing_deadband outside both soles this long
     # (after extension and landing modification) ends at once: standing, the law cannot have its ZMP, while in
     # the air the step can be timed and placed to catch the capture point (a push; inf: off). Foot-guided only:
@@ -236,6 +239,10 @@ class WalkParams:
     # this early (touchdown_depth), and the capture point, moving fast at landing, must be on target by then
     touchdown_lead: float = 0.0
     touchdown_lead_predicted: bool = False  # instead: from the towed foot predicted at lift-off, step by step
+    # and corrected by the median timing error (touchdown against that prediction) of the last this many level
+    # swings: the tow model's bias, learnt; a median, so that a pushed, re-timed step does not re-time the next. A
+    # swing over a terrain edge or a height change neither learns nor is corrected (0: off)
+    touchdown_lead_window: int = 0
     first_step_extra: float = 0.0  # [s] added to T of the first step (from standing the CP must first reach the pivot)
     cp_offset: bool = False  # aim the law at the periodic-gait capture point toward the next step, not the landing
     transfer_time: float = 0.0  # [s] the law's aim is drawn toward the pivot: its target is reached this long after touchdown

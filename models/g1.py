@@ -24,9 +24,13 @@ PROFILE = RobotProfile(
     # From standing the desired ZMP enters the 6 cm wide pivot sole only ~0.52 s into the first step whatever T
     # is, so the first step gets 0.5 s more for a usable swing.
     # swing_approach_factor 25 on level swings, 3 over edges: as TALOS. lift_off_wait 0.1 s: without it a fast step
-    # lifted the leaving foot on the touchdown tick, still loaded (models/README.md).
+    # lifted the leaving foot on the touchdown tick, still loaded; lift_off_unloaded_time 10 ms: the leaving foot's
+    # force dips under the threshold for a tick or two as the other foot's touchdown settles, then carries 80-160
+    # N again. touchdown_lead_window 5: the touchdowns came 5-20 ms before the law's horizon ended, the capture
+    # point short of its target (both as TALOS; models/README.md).
     gait=GaitSettings(reach=0.35, swing_clearance=0.05, landing_by_contact=True, touchdown_depth=0.002,
-                      min_swing_duration=0.3, lift_off_wait=0.1, com_filter_rate=50.0, first_step_extra=0.5,
+                      min_swing_duration=0.3, lift_off_wait=0.1, lift_off_unloaded_time=0.01,
+                      touchdown_lead_window=5, com_filter_rate=50.0, first_step_extra=0.5,
                       cp_offset=True, swing_approach_height=0.03, swing_approach_factor=25.0,
                       swing_approach_factor_over_edges=3.0, touchdown_lead=0.01, touchdown_lead_predicted=True,
                       modify_landing=True, modify_landing_deadband=0.01, modify_landing_min_time=0.2,

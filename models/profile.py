@@ -60,10 +60,12 @@ class GaitSettings:
     min_swing_duration: float = 0.2  # [s] a lift-off later than T minus this delays the landing
     max_swing_speed: float = math.inf  # [m/s] as does one leaving less than the swing path's length / this
     lift_off_wait: float = 0.0  # [s] at most this long, lift-off also waits for the leaving foot measured unloaded
+    lift_off_unloaded_time: float = 0.0  # [s] ... measured unloaded this long without a break (0: one tick)
     saturated_lift_off: float = math.inf  # [s] a double support whose law stays saturated this long lifts off at once
     first_step_extra: float = 0.0  # [s] added to the first step's T (narrow soles: the CP reaches the pivot late)
     touchdown_lead: float = 0.0  # [s] the law's horizon ends this long before the swing's T (early touchdown)
     touchdown_lead_predicted: bool = False  # instead: from the towed foot predicted at each lift-off
+    touchdown_lead_window: int = 0  # [steps] ... corrected by the median timing error of the last this many level
     modify_landing: bool = True  # move the landing point when no duration extension keeps the ZMP inside
     modify_landing_deadband: float = 0.0  # [m] only when the desired ZMP is this far outside the support
     modify_landing_min_time: float = 0.0  # [s] none starts with less time than this left (one under way goes on)

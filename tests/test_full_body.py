@@ -88,8 +88,10 @@ def test_talos_walks_four_steps(talos_smoke):
     _check_walk(summary, landing_tolerance=1e-4, zmp_mean=0.0025)
     assert set(summary["tick_us"]) == set(STAGES) | {"ik", "feedforward"}
     assert summary["settle_time"] > 0
-    for phase in ("single_support", "double_support"):
+    for phase in ("single_support", "double_support", "single_support_feasible"):
         assert set(summary["zmp_tracking"][phase]) == {"mean", "p95"}
+    feasible, single = summary["zmp_tracking"]["single_support_feasible"], summary["zmp_tracking"]["single_support"]
+    assert 0.0 < feasible["p95"] <= single["p95"]
 
 
 def test_talos_recording_has_the_robot(talos_smoke):
@@ -238,8 +240,9 @@ def test_stairs_at_the_allocators_limits(scenarios_dir, tmp_path, robot, rise, r
     summary = walk_terrain(_stairs(scenarios_dir, tmp_path, robot, rise, run), tmp_path / "walk",
                            max_landing_error=5e-4)
     assert summary["at_rest"] and summary["final_cp_inside_support"]
-    # measured SS ZMP p95: G1 34.0 mm down, 34.8 mm up (a stated miss of the 20 mm target), TALOS 23.0 mm
-    check_the_laws_promise(summary, ss_p95=0.036)
+    # measured SS ZMP p95: G1 36.1 mm down, 36.1 mm up (a stated miss of the 20 mm target; 34.0 / 34.8 before the
+    # 10 ms unload before a lift-off), TALOS 6.9 mm
+    check_the_laws_promise(summary, ss_p95=0.038)
 
 
 @pytest.mark.slow
@@ -422,8 +425,9 @@ def test_talos_reports_the_capture_point_error_at_touchdown_and_at_the_law_horiz
 
 def test_talos_lifts_a_foot_only_once_it_carries_no_weight(scenarios_dir):
     """`lift_off_wait`: after each touchdown the foot that leaves is measured unloaded (its normal force under
-    the contact threshold) on the tick before it lifts, or the wait has run out; lifted while loaded, its share
-    of the weight left with it and the pivot's COP jumped (single-support ZMP p95 12.8 -> 9.4 mm on talos_flat)."""
+    the contact threshold) on each of the `lift_off_unloaded_time` ticks before it lifts, or the wait has run
+    out; lifted while loaded, its share of the weight left with it and the pivot's COP jumped (single-support ZMP
+    p95 12.8 -> 9.4 mm on talos_flat)."""
     from controller.types import EventKind
     from models.robots import PROFILES
     from tools.plants.mujoco_plant import CONTACT_FRACTION
@@ -431,17 +435,20 @@ def test_talos_lifts_a_foot_only_once_it_carries_no_weight(scenarios_dir):
     result = run_scenario(load(scenarios_dir / "talos_smoke.toml"))
     assert result.completed
     threshold = CONTACT_FRACTION * result.plant.mj.weight
-    wait_ticks = round(PROFILES["talos"].gait.lift_off_wait / result.trace.dt)
+    gait = PROFILES["talos"].gait
+    wait_ticks = round(gait.lift_off_wait / result.trace.dt)
+    unloaded_ticks = max(round(gait.lift_off_unloaded_time / result.trace.dt), 1)
+    assert unloaded_ticks == 10
     events = result.walker.events
     landings = [e.tick for e in events if e.kind is EventKind.LANDING]
     lifts = [e for e in events if e.kind is EventKind.LIFT_OFF][1:]  # the first lifts from standing
     assert len(lifts) == len(landings) - 1 >= 3
     waited = []
     for lift, touchdown in zip(lifts, landings):
-        force = result.trace["force_left" if lift.data["foot"] == "left" else "force_right"][lift.tick - 1, 2]
-        assert force < threshold or lift.tick - touchdown >= wait_ticks, (lift.tick, touchdown, force)
+        force = result.trace[f"force_{lift.data['foot']}"][lift.tick - unloaded_ticks:lift.tick, 2]
+        assert force.max() < threshold or lift.tick - touchdown >= wait_ticks, (lift.tick, touchdown, force)
         waited.append(lift.tick - touchdown)
-    assert max(waited) > 0  # measured: 63, 69, 67 ticks after the touchdowns (all under the 100-tick bound)
+    assert max(waited) > 0  # measured: 78, 66, 70 ticks after the touchdowns (all under the 100-tick bound)
 
 
 @pytest.mark.slow
@@ -518,7 +525,7 @@ def test_talos_walks_on_after_catching_40_n_s_backward(start, scenarios_dir, tmp
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("robot,onsets,bounds", [("talos", (1.25, 1.55, 1.85, 2.15), (27.3, 27.0, 33.2, 51.4)),
+@pytest.mark.parametrize("robot,onsets,bounds", [("talos", (1.25, 1.55, 1.85, 2.15), (27.2, 27.0, 33.2, 51.5)),
                                                  ("g1", (1.45, 1.65, 1.85, 2.05), (None, 8.0, 10.8, 17.9))])
 def test_the_one_step_push_limits_of_the_sweeps_base_walks(scenarios_dir, robot, onsets, bounds):
     """The limits the README holds against the push sweeps' maps (`footguided push-limits`): both robots
@@ -537,3 +544,25 @@ def test_the_one_step_push_limits_of_the_sweeps_base_walks(scenarios_dir, robot,
             assert row["impulse"] is None and row["why"] == "either foot may step"
         else:
             assert row["stance"] == "left" and row["impulse"] == pytest.approx(bound, abs=0.05)
+
+
+@pytest.mark.slow
+def test_the_g1_waits_out_a_force_dip_and_learns_its_touchdown_time(monkeypatch, tmp_path):
+    """The G1's 0.1 m T 0.5 s walk to a goal behind it (turn, walk, turn). `lift_off_unloaded_time` 10 ms: the
+    leaving foot's force dipped under the contact threshold for a tick or two as the other foot's touchdown
+    settled, the foot lifted, and carried 80-160 N for the next 20-60 ms. `touchdown_lead_window` 5: the
+    touchdowns came 5-20 ms before the law's horizon ended, the capture point short of its target. Measured
+    with both: SS ZMP p95 34.8 mm, CP at touchdown p95 9.3 mm; with neither: 58.1 and 16.8 mm."""
+    from tools.summary import summarise
+
+    def walk():
+        data = {"robot": "g1", "walk": {"step_duration": 0.5, "step_length": 0.1, "goal": [-0.5, 0.0]}}
+        s = summarise(run_scenario(parse(data, tmp_path / "g1_back.toml")))
+        assert s["completed"]
+        return s["zmp_tracking"]["single_support"]["p95"], s["cp_target_error"]["p95"]
+
+    ss, cp = walk()
+    assert ss < 0.038 and cp < 0.011, (ss, cp)
+    _with_profile(monkeypatch, "g1", gait={"lift_off_unloaded_time": 0.0, "touchdown_lead_window": 0})
+    ss, cp = walk()
+    assert ss > 0.05 and cp > 0.014, (ss, cp)

@@ -176,6 +176,13 @@ def test_a_negative_transfer_time_is_refused():
     Walker([], WalkParams(transfer_time=0.0))
 
 
+@pytest.mark.parametrize("value, shown", [(-0.001, r"-0\.001"), (math.nan, "nan"), (math.inf, "inf")])
+def test_a_lift_off_unloaded_time_that_is_not_a_finite_time_is_refused(value, shown):
+    with pytest.raises(ValueError, match=rf"^lift_off_unloaded_time must be finite and >= 0 s \(got {shown}\)$"):
+        Walker([], WalkParams(lift_off_unloaded_time=value))
+    Walker([], WalkParams(lift_off_unloaded_time=0.0))
+
+
 def test_a_saturated_lift_off_time_that_is_not_positive_is_refused():
     from controller.gait import Walker
     from controller.types import WalkParams
@@ -256,6 +263,77 @@ def test_a_landing_move_cut_by_its_rate_goes_on_with_less_than_the_min_time_left
     assert moved > 0.1  # measured 0.112 m, at most rate * dt per tick
     assert all(math.dist(e.data["old"], e.data["new"]) <= rate * dt + 1e-12 for e in late)
     assert r.walker.landings[1].cp_error < 1e-9
+
+
+def test_a_landing_still_owed_moves_again_after_the_zmp_was_back_in_the_dead_band(calm, tmp_path, monkeypatch):
+    """The walk of the test above with a second push of 20 N for 0.05 s, 30 ms after its late moves have
+    brought the desired ZMP back within the dead band (0.16 s before the landing, under modify_landing_min_time
+    left). The first move's last tick was cut by the rate, so the landing is still owed: the moves resume
+    (measured 110 consecutive ticks, a 34-tick gap, then 149 more) and the walk completes, the capture point
+    29 mm from its target at the touchdown. Forgetting the rate cut once the ZMP was back (tried: no move then
+    starts late) left the step to the extension alone, and the walk fell."""
+    min_time, rate = 0.3, 1.0
+    _with_params(monkeypatch, max_step_length=0.3, shorten_steps=True, modify_landing_min_time=min_time,
+                 modify_landing_rate=rate)
+    dt = calm.trace.dt
+    first = [_push(_centred_push_tick(calm, 2), dt, -20.0)]
+
+    def late_moves(result):
+        landing_tick = [e.tick for e in result.walker.events if e.kind is EventKind.LANDING][1]
+        return [e.tick for e in result.walker.events
+                if e.kind is EventKind.LANDING_MODIFIED and 0 < (landing_tick - e.tick) * dt < min_time - dt]
+
+    before = late_moves(run_scenario(_scenario(tmp_path, 0.8, STEPS, first)))
+    assert before == list(range(before[0], before[-1] + 1))  # one run of consecutive ticks
+    second_tick = before[-1] + 30
+    second = {"kind": "push", "start": second_tick * dt, "duration": 0.05, "force": [0.0, -20.0, 0.0]}
+    r = run_scenario(_scenario(tmp_path, 0.8, STEPS, first + [second]))
+    assert r.completed
+    resumed = [t for t in late_moves(r) if t > second_tick]
+    assert len(resumed) > 100, resumed  # measured 149
+    assert r.walker.landings[1].cp_error < 0.035  # measured 0.029 m
+
+
+def test_the_touchdown_lead_learns_the_touchdowns_timing_error(tmp_path, monkeypatch):
+    """touchdown_lead 20 ms on the point mass, whose step ends on the clock: every touchdown comes the whole
+    lead after the law's horizon ended. With touchdown_lead_window 3 the lead is corrected by the median of the
+    last three steps' errors, taken as 0 before the first: one late touchdown moves nothing, from the second on
+    the horizon ends at the touchdown. Without the window, 20 ticks early every step."""
+    _with_params(monkeypatch, touchdown_lead=0.02)
+    sc = _scenario(tmp_path, 0.8, STEPS)
+
+    def horizon_end_before_touchdown(result):
+        return [e.tick - e.data["scheduled_tick"] for e in result.walker.events if e.kind is EventKind.LANDING]
+
+    assert horizon_end_before_touchdown(run_scenario(sc)) == [20, 20, 20, 20]
+    _with_params(monkeypatch, touchdown_lead=0.02, touchdown_lead_window=3)
+    r = run_scenario(sc)
+    assert r.completed
+    assert horizon_end_before_touchdown(r) == [20, 20, 0, 0]
+
+
+def test_the_touchdown_lead_is_learnt_and_corrected_on_level_swings_only(tmp_path, monkeypatch):
+    """The walk of the test above up a 0.03 m step: the two swings onto it keep the predicted lead and teach
+    nothing (over an edge a foot lands otherwise than on the level: TALOS's stair-limit walks on 0.25 m treads
+    fell when they did); the level swings after them are corrected by what the first two taught."""
+    _with_params(monkeypatch, touchdown_lead=0.02, touchdown_lead_window=3)
+    steps = [{"foot": "left", "at": [0.12, 0.05, 0.0]}, {"foot": "right", "at": [0.24, -0.05, 0.0]},
+             {"foot": "left", "at": [0.42, 0.05, 0.03]}, {"foot": "right", "at": [0.42, -0.05, 0.03]},
+             {"foot": "left", "at": [0.50, 0.05, 0.03]}, {"foot": "right", "at": [0.50, -0.05, 0.03]}]
+    data = {"robot": "point-mass", "walk": {"step_duration": 0.8, "steps": steps},
+            "terrain": {"kind": "stairs", "start": 0.3, "rise": 0.03, "run": 0.3, "count": 1}}
+    r = run_scenario(parse(data, tmp_path / "up.toml"))
+    assert r.completed
+    assert [e.tick - e.data["scheduled_tick"] for e in r.walker.events if e.kind is EventKind.LANDING] == \
+        [20, 20, 20, 20, 0, 0]
+
+
+@pytest.mark.parametrize("window", [-1, 2.0, True])
+def test_a_touchdown_lead_window_that_is_not_a_count_of_steps_is_refused(window):
+    with pytest.raises(ValueError, match=rf"^touchdown_lead_window must be a whole number of steps >= 0 "
+                                         rf"\(got {window!r}\)$"):
+        Walker([], WalkParams(touchdown_lead_window=window))
+    Walker([], WalkParams(touchdown_lead_window=0))
 
 
 def test_a_zmp_margin_that_leaves_no_sole_is_refused():

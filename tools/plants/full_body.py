@@ -147,14 +147,20 @@ class FullBodyPlant:
 
 
 def zmp_tracking(trace) -> dict:
-    """|desired ZMP - measured COP| in x-y [m] per phase: mean and 95th percentile (ticks with a COP)."""
+    """|desired ZMP - measured COP| in x-y [m] per phase: mean and 95th percentile (ticks with a COP); and in
+    single support over the ticks whose desired ZMP lies in the support region (`single_support_feasible`): a
+    demand outside it (the law saturated, as in the last ticks of a horizon with the capture point off its
+    target) is an error no COP can follow, counted apart in `zmp_saturated_share`."""
     err = np.linalg.norm(trace["zmp_desired"][:, :2] - trace["zmp_actual"][:, :2], axis=1)
     phase = trace["phase"][:, 0]
-    out = {}
-    for p in Phase:
-        e = err[(phase == p.index) & np.isfinite(err)]
-        out[p.value] = {"mean": float(f"{e.mean():.4e}"), "p95": float(f"{np.percentile(e, 95):.4e}")} if len(e) \
+    inside = trace["zmp_outside"][:, 0] <= 0.0
+
+    def stats(e):
+        return {"mean": float(f"{e.mean():.4e}"), "p95": float(f"{np.percentile(e, 95):.4e}")} if len(e) \
             else {"mean": None, "p95": None}
+
+    out = {p.value: stats(err[(phase == p.index) & np.isfinite(err)]) for p in Phase}
+    out["single_support_feasible"] = stats(err[(phase == Phase.SINGLE_SUPPORT.index) & inside & np.isfinite(err)])
     return out
 
 
