@@ -244,6 +244,14 @@ def test_a_push_beyond_the_legs_reach_shortens_the_step(calm, tmp_path, monkeypa
     assert not run_scenario(sc).completed
 
 
+def _late_landing_moves(result, min_time: float) -> list:
+    """The LANDING_MODIFIED events of step 2 (the pushed one) with less than min_time [s] (less one tick) left."""
+    dt = result.trace.dt
+    landing_tick = [e.tick for e in result.walker.events if e.kind is EventKind.LANDING][1]
+    return [e for e in result.walker.events
+            if e.kind is EventKind.LANDING_MODIFIED and 0 < (landing_tick - e.tick) * dt < min_time - dt]
+
+
 def test_a_landing_move_cut_by_its_rate_goes_on_with_less_than_the_min_time_left(calm, tmp_path, monkeypatch):
     """The push of the step-timing test with modify_landing_min_time 0.3 s and modify_landing_rate 1 m/s: the step
     is shortened to 0.301 s left, so the landing that catches the push (0.11 m further out) cannot be reached
@@ -256,9 +264,7 @@ def test_a_landing_move_cut_by_its_rate_goes_on_with_less_than_the_min_time_left
     r = run_scenario(_scenario(tmp_path, 0.8, STEPS, [_push(_centred_push_tick(calm, 2), calm.trace.dt, -20.0)]))
     assert r.completed
     dt = r.trace.dt
-    landing_tick = [e.tick for e in r.walker.events if e.kind is EventKind.LANDING][1]
-    late = [e for e in r.walker.events
-            if e.kind is EventKind.LANDING_MODIFIED and 0 < (landing_tick - e.tick) * dt < min_time - dt]
+    late = _late_landing_moves(r, min_time)
     moved = abs(late[-1].data["new"][1] - late[0].data["old"][1]) if late else 0.0
     assert moved > 0.1  # measured 0.112 m, at most rate * dt per tick
     assert all(math.dist(e.data["old"], e.data["new"]) <= rate * dt + 1e-12 for e in late)
@@ -279,9 +285,7 @@ def test_a_landing_still_owed_moves_again_after_the_zmp_was_back_in_the_dead_ban
     first = [_push(_centred_push_tick(calm, 2), dt, -20.0)]
 
     def late_moves(result):
-        landing_tick = [e.tick for e in result.walker.events if e.kind is EventKind.LANDING][1]
-        return [e.tick for e in result.walker.events
-                if e.kind is EventKind.LANDING_MODIFIED and 0 < (landing_tick - e.tick) * dt < min_time - dt]
+        return [e.tick for e in _late_landing_moves(result, min_time)]
 
     before = late_moves(run_scenario(_scenario(tmp_path, 0.8, STEPS, first)))
     assert before == list(range(before[0], before[-1] + 1))  # one run of consecutive ticks
@@ -294,6 +298,11 @@ def test_a_landing_still_owed_moves_again_after_the_zmp_was_back_in_the_dead_ban
     assert r.walker.landings[1].cp_error < 0.035  # measured 0.029 m
 
 
+def _horizon_end_before_touchdown(result) -> list[int]:
+    """[ticks] for each landing, how long after the law's horizon ended (its scheduled tick) the touchdown came."""
+    return [e.tick - e.data["scheduled_tick"] for e in result.walker.events if e.kind is EventKind.LANDING]
+
+
 def test_the_touchdown_lead_learns_the_touchdowns_timing_error(tmp_path, monkeypatch):
     """touchdown_lead 20 ms on the point mass, whose step ends on the clock: every touchdown comes the whole
     lead after the law's horizon ended. With touchdown_lead_window 3 the lead is corrected by the median of the
@@ -301,15 +310,11 @@ def test_the_touchdown_lead_learns_the_touchdowns_timing_error(tmp_path, monkeyp
     the horizon ends at the touchdown. Without the window, 20 ticks early every step."""
     _with_params(monkeypatch, touchdown_lead=0.02)
     sc = _scenario(tmp_path, 0.8, STEPS)
-
-    def horizon_end_before_touchdown(result):
-        return [e.tick - e.data["scheduled_tick"] for e in result.walker.events if e.kind is EventKind.LANDING]
-
-    assert horizon_end_before_touchdown(run_scenario(sc)) == [20, 20, 20, 20]
+    assert _horizon_end_before_touchdown(run_scenario(sc)) == [20, 20, 20, 20]
     _with_params(monkeypatch, touchdown_lead=0.02, touchdown_lead_window=3)
     r = run_scenario(sc)
     assert r.completed
-    assert horizon_end_before_touchdown(r) == [20, 20, 0, 0]
+    assert _horizon_end_before_touchdown(r) == [20, 20, 0, 0]
 
 
 def test_the_touchdown_lead_is_learnt_and_corrected_on_level_swings_only(tmp_path, monkeypatch):
@@ -324,8 +329,7 @@ def test_the_touchdown_lead_is_learnt_and_corrected_on_level_swings_only(tmp_pat
             "terrain": {"kind": "stairs", "start": 0.3, "rise": 0.03, "run": 0.3, "count": 1}}
     r = run_scenario(parse(data, tmp_path / "up.toml"))
     assert r.completed
-    assert [e.tick - e.data["scheduled_tick"] for e in r.walker.events if e.kind is EventKind.LANDING] == \
-        [20, 20, 20, 20, 0, 0]
+    assert _horizon_end_before_touchdown(r) == [20, 20, 20, 20, 0, 0]
 
 
 @pytest.mark.parametrize("window", [-1, 2.0, True])
