@@ -5,6 +5,8 @@ II-C, III), in the manner of lipm_walking_controller's states.
                     pivot sole; once it is inside (and, with `lift_off_wait`, the leaving foot is measured
                     unloaded), past T + max_extension (overdue), or once it has stayed outside both soles
                     for `saturated_lift_off` (a push), the swing foot lifts off (t + T_L) -> SINGLE_SUPPORT;
+                    a saturated law whose capture point is over the leaving foot holds the double support,
+                    drawing it toward the pivot until the law's ZMP is inside the pivot sole (`_update_hold`);
                     a lift-off that comes late delays the landing, to keep `min_swing_duration` and, for the
                     path known at lift-off, a swing no faster than `max_swing_speed`
     SINGLE_SUPPORT  enter: a tractor on a new swing path          run: the law over the pivot sole, the tractor
@@ -14,7 +16,8 @@ II-C, III), in the manner of lipm_walking_controller's states.
 
 A step lands at T, counted in ticks; a duration extension (sec. II-C) moves T later, a landing-point
 modification moves the landing point (with `shift_plan_with_landing`, the later steps with it), and step timing
-(`shorten_steps`) moves T earlier when that point would be beyond the leg's reach. The law's support polygons
+(`shorten_steps`) moves T earlier when that point would be beyond the leg's reach, or when the capture point has
+left the pivot sole outward and only a second step, the pivot foot's, can catch it. The law's support polygons
 are the soles shrunk by `zmp_margin`, and its capture-point aim is drawn toward the pivot so that the target is
 reached `transfer_time` after touchdown. Plant-agnostic: it reads an `Estimate` and returns a `Command` each tick;
 it never integrates the plant.
@@ -88,6 +91,7 @@ class Walker:
         self._landing_rate_limited = False  # this step's last landing modification was cut by its rate
         self._saturated_ds_ticks = 0  # consecutive double-support ticks of a saturated law (saturated_lift_off)
         self._unloaded_ticks = 0  # consecutive double-support ticks the leaving foot has been measured unloaded
+        self._holding = False  # the double support holds the capture point (`_update_hold`)
         self.max_zmp_outside_support = 0.0  # [m], of the desired ZMP before any clipping
         self.saturated_ticks = 0  # ticks whose desired ZMP stayed outside the support region after extension
         self.rest_goal: np.ndarray | None = None
@@ -190,17 +194,23 @@ class Walker:
     def _run_double_support(self, k: int, est: Estimate) -> Command:
         p = self.params
         t_law = time.perf_counter_ns()
-        ctx, zmp, com_acc, region, pivot_sole, outside = self._law(k, est, both_feet=True)
+        # held, the step may lengthen but does not move its landing for a ZMP it does not command
+        ctx, zmp, com_acc, region, pivot_sole, outside = self._law(k, est, both_feet=True, modify=not self._holding)
+        law_zmp = zmp  # the lift-off waits for the law's own ZMP in the pivot sole, held or not
+        if self._update_hold(k, est, ctx, outside, region, pivot_sole, law_zmp):
+            cp = ctx.cp
+            zmp = region.closest_point(cp + p.settle_rate / ctx.zeta * (cp - ctx.p_pivot))
+            com_acc = foot_guided.com_acceleration(ctx.p_com, zmp, ctx.zeta)
         # A step whose capture-point target lies in the double-support hull (a short step beside the swing foot)
         # can hold the law's ZMP at the capture point, off the pivot sole, for ever: past the most a step may be
         # lengthened the swing foot lifts off anyway and the single-support law takes over.
         overdue = (self._landing_tick - self._step_start_tick) * p.dt > p.step_duration + p.max_extension
         # Only a planner that times and places its steps (`extends`) can catch the capture point by lifting off.
         self._saturated_ds_ticks = self._saturated_ds_ticks + 1 if (
-            self.planner.extends and outside > p.modify_landing_deadband) else 0
+            self.planner.extends and outside > p.modify_landing_deadband and not self._holding) else 0
         saturated = self._saturated_ds_ticks * p.dt >= p.saturated_lift_off
         self._unloaded_ticks = 0 if est.foot_contact[self.current_step.side] else self._unloaded_ticks + 1
-        if overdue or saturated or (pivot_sole.contains(zmp) and self.planner.may_lift_off(ctx, pivot_sole)
+        if overdue or saturated or (pivot_sole.contains(law_zmp) and self.planner.may_lift_off(ctx, pivot_sole)
                                     and self._unloaded(k)):
             if overdue:
                 self.record_event(k, EventKind.LIFT_OFF_OVERDUE, waited=(k - self._step_start_tick) * p.dt)
@@ -226,6 +236,30 @@ class Walker:
             command.swing_a_ref = np.zeros(3)
         self.tick_ns["swing"] = time.perf_counter_ns() - t_swing
         return command
+
+    def _update_hold(self, k: int, est: Estimate, ctx, outside: float, region: SupportRegion,
+                     pivot_sole: SupportRegion, law_zmp: np.ndarray) -> bool:
+        """Whether the double support holds this tick (and `_holding` with it): the law is saturated (its ZMP
+        `law_zmp` [m] `outside` [m] both soles, more than the dead band) with the capture point inside them but
+        nearer the leaving sole than the pivot's, as after a catch step landed beside the foot the capture point
+        is over. Lifting that foot would leave the capture point to diverge from the pivot faster than a step can
+        follow. Held, the ZMP (settle_rate, clipped to both soles) brings it toward the pivot until the law's own
+        ZMP is inside the pivot sole. Nearer the pivot sole, a saturated law lifts off (`saturated_lift_off`): the
+        capture point runs toward the pivot, and the step catches it; outside both soles there is no double
+        support to hold it with."""
+        p = self.params
+        was_holding = self._holding
+        if not (self.planner.extends and (was_holding or outside > p.modify_landing_deadband)):
+            self._holding = False  # the every-tick case: no capture point needed
+            return False
+        cp = ctx.cp
+        self._holding = region.contains(cp) and not pivot_sole.contains(law_zmp)
+        if self._holding and not was_holding:
+            leaving = self.support_region(est, self.current_step.side, self._law_sole)
+            self._holding = leaving.signed_distance(cp) < pivot_sole.signed_distance(cp)
+            if self._holding:
+                self.record_event(k, EventKind.DOUBLE_SUPPORT_HELD, outside=outside)
+        return self._holding
 
     def _shortest_swing_ticks(self, est: Estimate) -> int:
         """The shortest swing [ticks]: min_swing_duration, and the swing path's length at max_swing_speed. Before
@@ -253,6 +287,7 @@ class Walker:
 
     # ---- SINGLE_SUPPORT ---------------------------------------------------------------------------
     def _enter_single_support(self, k: int, est: Estimate) -> None:
+        self._holding = False  # an overdue lift-off can end a hold
         swing = self.current_step.side
         self._p_takeoff = np.asarray(est.p_world_foot[swing], dtype=float).copy()
         self._yaw_takeoff = float(est.yaw_world_foot[swing])
@@ -362,10 +397,10 @@ class Walker:
                        Phase.SETTLE, region)
 
     # ---- the law, shared by both stepping phases ------------------------------------------------------
-    def _law(self, k: int, est: Estimate, both_feet: bool):
-        """The planner's desired ZMP over the region in force, after any duration extension or landing-point
-        modification: (context, zmp (2,), com_acc (2,), region, pivot sole, how far [m] the zmp lies outside
-        the region, <= 0 inside)."""
+    def _law(self, k: int, est: Estimate, both_feet: bool, modify: bool = True):
+        """The planner's desired ZMP over the region in force, after any duration extension or (with `modify`)
+        landing-point modification: (context, zmp (2,), com_acc (2,), region, pivot sole, how far [m] the zmp
+        lies outside the region, <= 0 inside)."""
         step = self.current_step
         pivot = step.side.other
         p_pivot = est.p_world_foot[pivot]
@@ -380,7 +415,7 @@ class Walker:
         outside = region.signed_distance(zmp)
         if outside > 0.0 and self.planner.extends:
             zmp, com_acc, region, outside = self._extend(k, ctx, zmp, com_acc, region, outside,
-                                                         float(est.yaw_world_foot[pivot]))
+                                                         float(est.yaw_world_foot[pivot]), modify)
         self.max_zmp_outside_support = max(self.max_zmp_outside_support, outside)
         if outside > 0.0:
             self.saturated_ticks += 1
@@ -441,9 +476,9 @@ class Walker:
         rel = rot.T @ np.array([nx - x, ny - y])  # forward / lateral in the walk's direction
         return np.array([x, y]) + rot @ np.array([rel[0] / (growth - 1.0), rel[1] / (growth + 1.0)])
 
-    def _extend(self, k, ctx, zmp, com_acc, region, outside, yaw_pivot: float):
-        """Sec. II-C: lengthen the remaining time until the desired ZMP lies inside the region (else modify the
-        landing; yaw_pivot [rad]: the pivot foot's heading)."""
+    def _extend(self, k, ctx, zmp, com_acc, region, outside, yaw_pivot: float, modify: bool = True):
+        """Sec. II-C: lengthen the remaining time until the desired ZMP lies inside the region (else, with
+        `modify`, modify the landing; yaw_pivot [rad]: the pivot foot's heading)."""
         p = self.params
         T = ctx.remaining_ticks * p.dt
         max_ext = p.max_extension - (self._landing_tick - self._step_start_tick) * p.dt + p.step_duration
@@ -455,7 +490,7 @@ class Walker:
             if not self._extension_failed_reported:
                 self.record_event(k, EventKind.EXTENSION_FAILED, outside=outside)
                 self._extension_failed_reported = True
-            if self.planner.extends and self._may_modify(ctx, outside):
+            if modify and self._may_modify(ctx, outside):
                 return self._modify_landing(k, ctx, zmp, com_acc, region, outside, yaw_pivot)
             return zmp, com_acc, region, outside
         ticks = max(int(math.ceil(T_new / p.dt - 1e-9)), ctx.remaining_ticks)
@@ -494,7 +529,7 @@ class Walker:
         if not (math.isfinite(float(target[0])) and math.isfinite(float(target[1]))):
             return zmp, com_acc, region, outside  # e^(zeta dt N) overflows as the COM drops onto the sole: no aim
         if p.shorten_steps and self.phase is Phase.SINGLE_SUPPORT:  # before lift-off the DS keeps the swing time
-            target = self._shorten_step(k, ctx, step, aim, target)
+            target = self._shorten_step(k, ctx, step, aim, target, yaw_pivot)
         old = np.asarray(step.p_world, dtype=float)[:2]
         if math.isfinite(p.modify_landing_rate):
             move = target - old
@@ -544,13 +579,15 @@ class Walker:
         cp_aim = landing.landing_for_zmp(ctx.cp, ctx.zeta, remaining_ticks, self.params.dt, ctx.p_pivot, aim)
         return self._landing_for_cp_target(step, self._target_for_aim(cp_aim, ctx.zeta, ctx.p_pivot), ctx.zeta)
 
-    def _shorten_step(self, k: int, ctx, step: Footstep, aim: np.ndarray, target: np.ndarray) -> np.ndarray:
+    def _shorten_step(self, k: int, ctx, step: Footstep, aim: np.ndarray, target: np.ndarray,
+                      yaw_pivot: float) -> np.ndarray:
         """Step timing: if the landing `target` [m] that puts the law's ZMP on `aim` lies beyond the leg's reach
         (max_step_length from the pivot), land at the latest tick whose such landing is within it (bisection: the
         demand grows with the time left, as the capture point diverges), or after modify_landing_min_time if
         none is. Shortens the step (ctx and the walker's landing tick); returns the landing for the new time.
-        A demand across the pivot foot is left to the clamp: there the law needs the time, to bring the capture
-        point back with the ZMP on the sole edge."""
+        A demand across the pivot foot is left to the clamp while the capture point is over the pivot sole: the law
+        needs the time, to bring it back with the ZMP on the sole edge. Once it has left the sole no time does, and
+        the step lands after modify_landing_min_time (`_beyond_one_step`)."""
         p = self.params
 
         def beyond_reach(point: np.ndarray) -> bool:
@@ -558,10 +595,13 @@ class Walker:
             return not distance <= p.max_step_length + REACH_TOLERANCE  # NaN: beyond
 
         shortest, ticks = max(self._ticks(p.modify_landing_min_time), 1), ctx.remaining_ticks
-        if ticks <= shortest or not beyond_reach(target):
+        if ticks <= shortest:
+            return target
+        two_step = self._beyond_one_step(ctx, step, target, yaw_pivot)
+        if not two_step and not beyond_reach(target):
             return target
         lo, hi = shortest, ticks  # the answer: the largest n in [lo, hi) within reach (lo if none is)
-        if not beyond_reach(self._landing_for_zmp(step, ctx, lo, aim)):
+        if not two_step and not beyond_reach(self._landing_for_zmp(step, ctx, lo, aim)):
             while hi - lo > 1:
                 mid = (lo + hi) // 2
                 if beyond_reach(self._landing_for_zmp(step, ctx, mid, aim)):
@@ -569,10 +609,28 @@ class Walker:
                 else:
                     lo = mid
         new_ticks = lo
-        self.record_event(k, EventKind.STEP_SHORTENED, old_remaining=ticks * p.dt, new_remaining=new_ticks * p.dt)
+        self.record_event(k, EventKind.STEP_SHORTENED, old_remaining=ticks * p.dt, new_remaining=new_ticks * p.dt,
+                          two_step=two_step)
         ctx.remaining_ticks = new_ticks
         self._landing_tick = k + new_ticks + self._lead_ticks
         return self._landing_for_zmp(step, ctx, new_ticks, aim)
+
+    def _beyond_one_step(self, ctx, step: Footstep, target: np.ndarray, yaw_pivot: float) -> bool:
+        """The capture point has left the pivot's sole across its outer edge (the side away from the swing foot's,
+        within the sole's length), and the landing that would catch it (`target` [m]) is where the swing foot may
+        not land, across the legs: with the ZMP on that edge no time brings the capture point back, so the step
+        lands as soon as it may and the pivot foot steps out from the next double support (`saturated_lift_off`:
+        without it that foot waits, and the step keeps its time). A capture point ahead of or behind the sole is
+        the landing's to catch."""
+        p = self.params
+        if math.isinf(p.saturated_lift_off):
+            return False
+        forward, lateral = landing.pivot_frame(ctx.cp, ctx.p_pivot, yaw_pivot)
+        if not -p.sole.heel_to_point <= forward <= p.sole.toe_from_point:
+            return False
+        # the real sole's edge, not the law's (zmp_margin inside it): between the two the COP still pulls it back
+        outward = -step.side.lateral_sign * lateral - 0.5 * p.sole.width  # [m] beyond the outer edge
+        return outward > 0.0 and landing.crosses_legs(target, ctx.p_pivot, step.side, p.sole, yaw_pivot=yaw_pivot)
 
     def _landing_for_cp_target(self, step: Footstep, cp_target: np.ndarray, zeta: float) -> np.ndarray:
         """The landing point [m] (x-y) whose `_cp_target` is cp_target: its inverse (identity without cp_offset).

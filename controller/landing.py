@@ -27,6 +27,20 @@ def landing_for_zmp(cp, zeta: float, remaining_ticks: int, dt: float, p_pivot, z
     return p_pivot + (xi - u * (a - a_minus_n * a_minus_n * a) / (a + 1.0)) / a_minus_n
 
 
+def pivot_frame(p_landing, p_pivot, yaw_pivot: float) -> tuple[float, float]:
+    """A landing point (x-y) [m] in the pivot foot's frame (forward, lateral) [m], heading yaw_pivot [rad]."""
+    c, s = math.cos(yaw_pivot), math.sin(yaw_pivot)
+    wx, wy = float(p_landing[0]) - float(p_pivot[0]), float(p_landing[1]) - float(p_pivot[1])
+    return c * wx + s * wy, -s * wx + c * wy
+
+
+def crosses_legs(p_landing, p_pivot, side: Side, sole: SoleShape, lateral_gap: float = 0.02,
+                 yaw_pivot: float = 0.0) -> bool:
+    """Whether the stepping foot's sole, landing at p_landing (x-y) [m], would come within `lateral_gap` [m] of the
+    pivot sole's side or beyond it (`reachable_landing` moves such a landing back out)."""
+    return side.lateral_sign * pivot_frame(p_landing, p_pivot, yaw_pivot)[1] < sole.width + lateral_gap
+
+
 def reachable_landing(p_landing, p_pivot, side: Side, sole: SoleShape, max_step_length: float,
                       lateral_gap: float = 0.02, yaw_pivot: float = 0.0) -> np.ndarray:
     """Limit a landing point (x-y) [m] to a disc of `max_step_length` [m] about the pivot and to the stepping
@@ -35,8 +49,7 @@ def reachable_landing(p_landing, p_pivot, side: Side, sole: SoleShape, max_step_
     the left foot's side is world -y."""
     pivot = np.asarray(p_pivot, dtype=float)
     c, s = math.cos(yaw_pivot), math.sin(yaw_pivot)
-    wx, wy = float(p_landing[0]) - float(pivot[0]), float(p_landing[1]) - float(pivot[1])
-    fx, fy = c * wx + s * wy, -s * wx + c * wy  # the demand in the pivot foot's frame
+    fx, fy = pivot_frame(p_landing, pivot, yaw_pivot)  # the demand in the pivot foot's frame
     min_offset = sole.width + lateral_gap
     dist = math.hypot(fx, fy)
     if side.lateral_sign * fy >= min_offset and dist <= max_step_length:

@@ -96,11 +96,12 @@ class EventKind(enum.Enum):
     LIFT_OFF = "lift_off"  # foot, path (the swing path sampled, for the recording)
     LIFT_OFF_OVERDUE = "lift_off_overdue"  # waited [s]: the lift-off that follows did not wait for the ZMP
     LIFT_OFF_SATURATED = "lift_off_saturated"  # waited [s]: a saturated double support ended (saturated_lift_off)
+    DOUBLE_SUPPORT_HELD = "double_support_held"  # outside [m]: the double support holds the capture point
     LANDING = "landing"  # foot, error, cp_error, extended
     EXTENSION = "extension"  # old_remaining, new_remaining, outside
     EXTENSION_FAILED = "extension_failed"  # outside
     LANDING_MODIFIED = "landing_modified"  # foot, old, new
-    STEP_SHORTENED = "step_shortened"  # old_remaining, new_remaining (the modified landing was out of reach)
+    STEP_SHORTENED = "step_shortened"  # old_remaining, new_remaining, two_step (the landing was out of reach)
     EDGE_CONTACT = "edge_contact"  # geoms
     FALL = "fall"  # reason
     INTERRUPTED = "interrupted"  # signal
@@ -120,6 +121,8 @@ _EVENT_TEXT = {
                                           "lifting without the desired ZMP in the pivot sole",
     EventKind.LIFT_OFF_SATURATED: lambda d: f"lift-off after {d['waited']:.2f} s in double support: the desired "
                                             "ZMP stayed outside both soles",
+    EventKind.DOUBLE_SUPPORT_HELD: lambda d: (f"double support held: the desired ZMP was {d['outside'] * 1e3:.1f} mm "
+                                              "outside both soles, the capture point inside them"),
     EventKind.LANDING: lambda d: (f"{d['foot']} foot landed: error {d['error'] * 1e3:.2f} mm, capture-point error "
                                   f"{d['cp_error'] * 1e3:.2f} mm" + (f", step extended by {d['extended'] * 1e3:.0f} "
                                                                      f"ms in all" if d["extended"] > 0 else "")),
@@ -129,7 +132,9 @@ _EVENT_TEXT = {
                                            f"({d['outside'] * 1e3:.1f} mm out)"),
     EventKind.LANDING_MODIFIED: lambda d: f"{d['foot']} landing moved from {_xyz(d['old'][:2])} to {_xyz(d['new'][:2])}",
     EventKind.STEP_SHORTENED: lambda d: (f"step shortened: {d['old_remaining'] * 1e3:.0f} ms left -> "
-                                         f"{d['new_remaining'] * 1e3:.0f} ms (the landing it needed was out of reach)"),
+                                         f"{d['new_remaining'] * 1e3:.0f} ms " + (
+                                             "(the capture point left the pivot sole outward: a two-step catch)"
+                                             if d.get("two_step") else "(the landing it needed was out of reach)")),
     EventKind.EDGE_CONTACT: lambda d: f"edge contact: {', '.join(d['geoms'])}",
     EventKind.FALL: lambda d: f"fell: {d['reason']}",
     EventKind.INTERRUPTED: lambda d: f"interrupted by {d['signal']}",

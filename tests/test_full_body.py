@@ -566,3 +566,50 @@ def test_the_g1_waits_out_a_force_dip_and_learns_its_touchdown_time(monkeypatch,
     _with_profile(monkeypatch, "g1", gait={"lift_off_unloaded_time": 0.0, "touchdown_lead_window": 0})
     ss, cp = walk()
     assert ss > 0.05 and cp > 0.014, (ss, cp)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("impulse,start,rule,event", [
+    (7.0, 1.45, "_beyond_one_step", "step_shortened"),  # in the double support just before the lift-off
+    (16.0, 2.05, "_update_hold", "double_support_held"),  # under it (17.9 N s), the capture point over the stance foot
+])
+def test_the_g1_catches_a_push_toward_its_stance_foot(impulse, start, rule, event, scenarios_dir, tmp_path,
+                                                       monkeypatch):
+    """A 0.1 s push to the left onto the left foot (the lateral push sweeps' cells):
+    - 7 N s from 1.45 s, 20 ms before the right foot's lift-off, takes the capture point past the left sole's outer
+      edge once the right foot is in the air, where it may not land: the step is shortened to its 0.2 s floor (a
+      two-step STEP_SHORTENED), and after the touchdown the left foot lifts off at once (saturated) and steps out;
+    - 16 N s at 2.05 s leaves it over the stance foot: the swing foot lands 0.74 s late beside it, and the double
+      support holds (DOUBLE_SUPPORT_HELD), drawing the capture point toward the new pivot until the law's ZMP is
+      inside that sole, instead of lifting the foot it is over.
+    Without the rule each fell (the sweeps before it)."""
+    from controller.gait import Walker
+    from controller.types import EventKind
+
+    path = _pushed(scenarios_dir, tmp_path, "g1_flat", start, (0.0, impulse / 0.1, 0.0), 0.1)
+    result = run_scenario(load(path))
+    assert result.completed, result.fall_reason
+    events = [e for e in result.walker.events if e.kind.value == event]
+    if event == "step_shortened":
+        events = [e for e in events if e.data["two_step"]]
+        assert events and events[0].data["new_remaining"] == pytest.approx(0.2, abs=1e-9)
+        lifts = [e for e in result.walker.events if e.kind is EventKind.LIFT_OFF_SATURATED]
+        assert lifts and lifts[0].tick > events[0].tick
+        assert result.walker.landings[2].planned[1] > 0.2  # the left foot stepped out (planned 0.1185 m)
+    assert events
+    monkeypatch.setattr(Walker, rule, lambda self, *args: False)
+    assert not run_scenario(load(path)).completed
+
+
+@pytest.mark.slow
+def test_the_g1_lifts_off_when_its_capture_point_runs_toward_the_new_pivot(scenarios_dir, tmp_path):
+    """13 N s forward at 1.85 s: the catch step lands 0.28 m ahead with the capture point between the feet,
+    nearer the new pivot's sole. The saturated double support lifts off (the capture point runs onto the pivot and
+    the next step catches it) and does not hold: held there (tried: whenever the capture point was inside both
+    soles) the capture point was brought onto the pivot point, the next swing dragged, and the walk fell."""
+    from controller.types import EventKind
+
+    result = run_scenario(load(_pushed(scenarios_dir, tmp_path, "g1_flat", 1.85, (130.0, 0.0, 0.0), 0.1)))
+    assert result.completed, result.fall_reason
+    kinds = [e.kind for e in result.walker.events]
+    assert EventKind.LIFT_OFF_SATURATED in kinds and EventKind.DOUBLE_SUPPORT_HELD not in kinds

@@ -120,6 +120,25 @@ def test_walking_the_other_way_round_a_right_landing_stays_on_world_plus_y():
     np.testing.assert_allclose(p, [-0.512, -0.085 + 0.06 + 0.02], atol=1e-12)
 
 
+@settings(max_examples=300, deadline=None)
+@given(demand=xy(-1.0, 1.0), pivot=xy(-0.2, 0.2), side=st.sampled_from(list(Side)),
+       gap=st.floats(0.0, 0.05), yaw=st.floats(-math.pi, math.pi))
+def test_a_landing_crosses_the_legs_exactly_where_the_reach_clamp_moves_it_out(demand, pivot, side, gap, yaw):
+    """`crosses_legs` is the clamp's own lateral test: a demand it accepts inside an unlimited reach is left
+    where it is, one it rejects is moved (to the sole width and gap from the pivot's side)."""
+    crosses = ld.crosses_legs(demand, pivot, side, G1_SOLE, gap, yaw_pivot=yaw)
+    p = ld.reachable_landing(demand, pivot, side, G1_SOLE, 10.0, gap, yaw_pivot=yaw)
+    assert crosses == (not np.array_equal(p, np.asarray(demand)[:2]))
+    if crosses:
+        assert side.lateral_sign * ld.pivot_frame(p, pivot, yaw)[1] == pytest.approx(G1_SOLE.width + gap, abs=1e-12)
+
+
+def test_the_pivot_frame_is_forward_and_lateral_of_the_pivot_foot():
+    forward, lateral = ld.pivot_frame(np.array([1.0, 2.5]), np.array([1.0, 0.5]), 0.5 * math.pi)
+    assert (forward, lateral) == pytest.approx((2.0, 0.0), abs=1e-15)  # heading +y: 2 m straight ahead
+    assert ld.pivot_frame([0.3, -0.2], [0.1, 0.1], 0.0) == pytest.approx((0.2, -0.3), abs=1e-15)
+
+
 def _capture_point_after_push(margin, zeta, mass, duration, impulse, dt=1e-5):
     """x = cp - edge [m] at the push's end, the LIPM integrated with the ZMP on the edge (semi-implicit Euler)."""
     x, v, force = -margin, 0.0, impulse / duration  # the COM starts at rest, its capture point at -margin

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import max_desired_zmp_outside, mid_single_support_tick, single_support_windows
-from controller.support import Side, SupportRegion
+from controller.support import Side, SoleShape, SupportRegion
 from controller.gait import Walker
 from controller.types import EventKind, Footstep, Phase, WalkParams
 from models.terrain import Terrain
@@ -398,18 +398,26 @@ def test_a_lift_off_that_never_comes_is_made_when_overdue(tmp_path, monkeypatch)
     assert r.completed
 
 
-def test_a_double_support_whose_law_stays_saturated_lifts_off(calm, tmp_path, monkeypatch):
-    """Held in double support (lift_off_wait 0.3 s), a 10 N s sideways push right after the first landing takes
-    the law's ZMP outside both soles: the lift-off comes on the tick the saturation has lasted saturated_lift_off,
-    with a LIFT_OFF_SATURATED event, not after the wait (read from the trace's zmp_outside)."""
+def _double_support_push(calm, tmp_path, monkeypatch, force_y: float):
+    """The walk pushed sideways (force_y [N] for PUSH_DURATION) from the tick after its first landing, held in
+    double support for lift_off_wait 0.3 s, with saturated_lift_off 0.01 s."""
     landing = calm.walker.landings[0].tick
     push = {"kind": "push", "start": (landing + 1) * calm.trace.dt, "duration": PUSH_DURATION,
-            "force": [0.0, 10.0, 0.0]}
-    sc = _scenario(tmp_path, 0.8, STEPS, [push])
+            "force": [0.0, force_y, 0.0]}
     _with_params(monkeypatch, lift_off_wait=0.3, saturated_lift_off=0.01)
+    return _scenario(tmp_path, 0.8, STEPS, [push]), landing
+
+
+def test_a_double_support_whose_law_stays_saturated_lifts_off(calm, tmp_path, monkeypatch):
+    """Held in double support (lift_off_wait 0.3 s), a 10 N s sideways push toward the pivot right after the first
+    landing takes the law's ZMP outside both soles: the lift-off comes on the tick the saturation has lasted
+    saturated_lift_off, with a LIFT_OFF_SATURATED event, not after the wait (read from the trace's zmp_outside).
+    The capture point is nearer the pivot sole than the leaving one, so the double support does not hold."""
+    sc, landing = _double_support_push(calm, tmp_path, monkeypatch, 10.0)
     r = run_scenario(sc)
     assert r.completed
     (event,) = [e for e in r.walker.events if e.kind is EventKind.LIFT_OFF_SATURATED]
+    assert not [e for e in r.walker.events if e.kind is EventKind.DOUBLE_SUPPORT_HELD]
     outside = r.trace["zmp_outside"][:, 0]
     assert np.all(outside[event.tick - 9:event.tick + 1] > 0.0)  # 10 ticks: 0.01 s
     assert not outside[event.tick - 10] > 0.0
@@ -419,6 +427,68 @@ def test_a_double_support_whose_law_stays_saturated_lifts_off(calm, tmp_path, mo
     held = run_scenario(sc)
     assert not [e for e in held.walker.events if e.kind is EventKind.LIFT_OFF_SATURATED]
     assert single_support_windows(held.walker.events)[1][0] - landing == round(0.3 / calm.trace.dt)
+
+
+def _standing(cp_y: float) -> "Estimate":
+    """Feet at y = +-0.1 m, the COM 0.66 m up at rest over (0, cp_y) [m]: its capture point there."""
+    from controller.types import Estimate
+
+    feet = {Side.LEFT: np.array([0.0, 0.1, 0.0]), Side.RIGHT: np.array([0.0, -0.1, 0.0])}
+    return Estimate(np.array([0.0, cp_y, 0.66]), np.zeros(3), feet, {s: np.zeros(3) for s in Side},
+                    {s: True for s in Side})
+
+
+def test_a_double_support_holds_a_capture_point_over_the_leaving_foot_until_the_law_can_lift_it():
+    """The right foot is to step, the capture point at rest over it (y -0.09 m, inside both soles): the law over
+    the left pivot asks for its ZMP 59 mm outside both soles. Held, the ZMP is the capture-point regulator's,
+    cp + settle_rate / zeta (cp - pivot), clipped to both soles (on their right edge), the landing stays where
+    the first saturated tick left it, and the foot stays down while the capture point is there and midway
+    between the feet (the law's ZMP still outside the pivot sole); 0.04 m from the pivot it lifts."""
+    walker = Walker([Footstep(Side.RIGHT, np.array([0.15, -0.1, 0.0]))],
+                    WalkParams(saturated_lift_off=0.01, sole=SoleShape(0.18, 0.06, 0.05)))
+    for k in range(50):  # 50 ms: five times saturated_lift_off
+        command = walker.tick(k, _standing(-0.09))
+        assert walker.phase is Phase.DOUBLE_SUPPORT
+        assert -0.09 + walker.params.settle_rate / command.zeta * (-0.09 - 0.1) < -0.13  # the demand, clipped
+        np.testing.assert_allclose(command.zmp[:2], [0.0, -0.13], atol=1e-12)
+    (held,) = [e for e in walker.events if e.kind is EventKind.DOUBLE_SUPPORT_HELD]
+    assert held.tick == 0 and held.data["outside"] > 0.05  # measured 58.7 mm
+    landing = walker.steps[0].p_world.copy()
+    for k in range(50, 100):
+        walker.tick(k, _standing(0.0))
+        assert walker.phase is Phase.DOUBLE_SUPPORT
+    assert not [e for e in walker.events if e.kind is EventKind.LANDING_MODIFIED and e.tick > 0]
+    np.testing.assert_array_equal(walker.steps[0].p_world, landing)
+    assert not [e for e in walker.events if e.kind is EventKind.LIFT_OFF_SATURATED]
+    walker.tick(100, _standing(0.06))
+    assert walker.phase is Phase.SINGLE_SUPPORT
+
+
+def test_a_push_that_takes_the_capture_point_past_the_pivot_sole_is_caught_in_two_steps(calm, tmp_path,
+                                                                                         monkeypatch):
+    """25 N for 0.1 s toward the stance side at mid single support of step 2: the capture point leaves the pivot
+    sole outward, where the swing foot may not land. No duration brings it back, so the step is shortened to
+    modify_landing_min_time (the point mass's 0: one tick), the pivot foot lifts off after saturated_lift_off and
+    steps out, and the walk completes. Kept at its time, the swing lands too late and the walk falls. Without
+    saturated_lift_off the pivot foot would not step out, and the step is not shortened."""
+    _with_params(monkeypatch, max_step_length=0.3, shorten_steps=True, saturated_lift_off=0.01)
+    sc = _scenario(tmp_path, 0.8, STEPS, [_push(_centred_push_tick(calm, 2), calm.trace.dt, 25.0)])
+    r = run_scenario(sc)
+    assert r.completed
+    two_step = [e for e in r.walker.events if e.kind is EventKind.STEP_SHORTENED and e.data["two_step"]]
+    assert two_step and two_step[0].data["new_remaining"] == pytest.approx(calm.trace.dt)
+    assert two_step[0].text.endswith("ms (the capture point left the pivot sole outward: a two-step catch)")
+    landing = r.walker.landings[1]
+    assert landing.tick - two_step[0].tick <= 2
+    saturated = [e for e in r.walker.events if e.kind is EventKind.LIFT_OFF_SATURATED]
+    assert saturated and saturated[0].tick > landing.tick
+    assert r.walker.landings[2].planned[1] > calm.walker.landings[2].planned[1] + 0.05  # the left foot stepped out
+    _with_params(monkeypatch, max_step_length=0.3, shorten_steps=True, saturated_lift_off=math.inf)
+    waits = run_scenario(sc)  # the pivot foot would not step out: the step keeps its time
+    assert not [e for e in waits.walker.events if e.kind is EventKind.STEP_SHORTENED and e.data["two_step"]]
+    _with_params(monkeypatch, max_step_length=0.3, shorten_steps=True, saturated_lift_off=0.01)
+    monkeypatch.setattr(Walker, "_beyond_one_step", lambda self, *args: False)
+    assert not run_scenario(sc).completed
 
 
 def test_a_modified_landing_moves_the_rest_of_the_plan_with_it(calm, tmp_path, monkeypatch):

@@ -30,7 +30,8 @@ COLORS = {"com": [230, 80, 60], "capture_point": [240, 180, 30], "zmp_desired": 
           "tractor": [250, 130, 0], "support": [120, 120, 255], "swing_ref": [250, 220, 120]}
 EVENT_LEVELS = {EventKind.EXTENSION: "WARN", EventKind.EXTENSION_FAILED: "ERROR", EventKind.FALL: "ERROR",
                 EventKind.EDGE_CONTACT: "WARN", EventKind.LANDING_MODIFIED: "WARN", EventKind.INTERRUPTED: "WARN",
-                EventKind.LIFT_OFF_OVERDUE: "WARN", EventKind.LIFT_OFF_SATURATED: "WARN"}
+                EventKind.LIFT_OFF_OVERDUE: "WARN", EventKind.LIFT_OFF_SATURATED: "WARN",
+                EventKind.DOUBLE_SUPPORT_HELD: "WARN"}
 # name, trace signal, colour, radius [m]
 POINTS = (("world/com", "com", "com", 0.01), ("world/capture_point", None, "capture_point", 0.006),
           ("world/zmp/desired", "zmp_desired", "zmp_desired", 0.006),
