@@ -262,3 +262,40 @@ def test_pushes_on_the_same_body_by_two_names_add_up(tmp_path):
     result = run(build(load(path), duration=1.7))
     assert result.trace["push"][1550, 1] == pytest.approx(30.0)
     assert result.trace["push"][1499, 1] == 0.0 and result.trace["push"][1600, 1] == 0.0
+
+
+def _point_mass_push(tmp_path: Path, start: float | None) -> Path:
+    """paper_case_1_push with a 0.1 s push of 0.3 N s forward at `start` [s] (None: no push)."""
+    text = (ROOT / "scenarios/sweeps/bases/paper_case_1_push.toml").read_text()
+    text = text.replace("force = [0.0, 0.0, 0.0]", "force = [3.0, 0.0, 0.0]")
+    if start is None:
+        text = text[:text.index("[[disturbances]]")]
+    else:
+        text = text.replace("start = 1.0 ", f"start = {start} ")
+    path = tmp_path / "push.toml"
+    path.write_text(text)
+    return path
+
+
+def test_a_push_after_the_plan_is_given_the_settle_time_and_one_inside_it_changes_nothing(tmp_path):
+    from tools.loop import SETTLE_DURATION
+
+    quiet = run_scenario(load(_point_mass_push(tmp_path, None)))
+    settle = round(SETTLE_DURATION / 0.001)
+    done = len(quiet.trace["com"]) - settle - 1  # the tick the plan was done; the run's last is done + settle
+    assert quiet.completed and 2500 < done < 4500
+    early = run_scenario(load(_point_mass_push(tmp_path, 1.0)))
+    assert early.completed and len(early.trace["com"]) - len(quiet.trace["com"]) < 500  # its own plan's end
+    late_start = (done + 500) * 0.001  # [s] half a second after the plan is done
+    late = run_scenario(load(_point_mass_push(tmp_path, late_start)))
+    pushed = late.trace["com_vel"][done + 600, 0] - quiet.trace["com_vel"][done + 600, 0]
+    assert late.completed and 0.02 < pushed < 0.05  # 0.3 N s on 6 kg, less what the settling ZMP took (0.033)
+    assert len(late.trace["com"]) == done + 600 + settle + 1  # the tick after the push, then the settle time
+
+
+def test_a_push_too_late_to_settle_within_the_longest_run_is_refused_naming_it(tmp_path, capsys):
+    path = _point_mass_push(tmp_path, 3599.0)
+    assert main(["run", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    assert capsys.readouterr().err == (
+        f"footguided: error: {path}: disturbances: the last ends at 3599.1 s, and with 2 s to settle the run would "
+        "be 3601101 ticks of 0.001 s, more than 3600000 (got an end at 3599.1 s)\n")

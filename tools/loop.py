@@ -14,7 +14,8 @@ The tick k (t = k dt from the plan start), in this order, each stage timed into 
                the fall and end-of-run checks (so that `total` is the whole tick)
 
 A run ends when the plant falls, the controller cannot continue (`ControllerError`), a stop is requested
-(SIGINT / SIGTERM: `StopRequest`), the imposed duration is over, or `SETTLE_DURATION` after the plan is done.
+(SIGINT / SIGTERM: `StopRequest`), the imposed duration is over, or `SETTLE_DURATION` after the plan is done and
+after the last disturbance that ends (a push late in the walk, or after it, is given the same time to settle).
 Whatever was traced is kept in every case.
 """
 
@@ -36,14 +37,14 @@ from controller.types import ControllerError, EventKind, Phase, WalkParams
 from models.profile import Profile
 from models.robots import PROFILES, load_robot
 from tools.plants.disturbances import Sensors
-from tools.scenario import MAX_TICKS, Scenario, ScenarioError
+from tools.scenario import MAX_TICKS, NO_END, Scenario, ScenarioError
 from tools.trace import SIGNALS, Trace
 
 STAGES = ("estimate", "law", "swing", "wbc", "physics", "log", "total")
 # Preview control's ZMP reference shifts to the pivot over this fraction of each step (its double support).
 # Shorter ramps (0.2 T) make the point mass fall in Cases I and II (a lateral kick far outside the soles).
 PREVIEW_DOUBLE_SUPPORT_FRACTION = 0.35
-SETTLE_DURATION = 2.0  # [s] after the plan is done, when the scenario gives no duration
+SETTLE_DURATION = 2.0  # [s] after the plan is done and the last disturbance is over, when the scenario gives no duration
 REST_SPEED = 0.01  # [m/s] COM speed under which the robot is at rest
 # Ticks between two calls of the observer (a live recording sends its columns then). A call costs ~25 ms
 # whatever its rows (rerun's per-call cost: ~60 send_columns): every 100 ticks that was 250 us a tick, more
@@ -148,7 +149,13 @@ def max_ticks(sc: Scenario, params: WalkParams, duration: float | None, n_steps:
         return int(round(duration / sc.dt))
     worst = n_steps * (params.step_duration + params.first_step_extra / max(n_steps, 1) + params.max_extension) \
         + SETTLE_DURATION + 1.0
-    return int(math.ceil(worst / sc.dt))
+    return max(int(math.ceil(worst / sc.dt)), last_disturbance_tick(sc) + int(round(SETTLE_DURATION / sc.dt)) + 1)
+
+
+def last_disturbance_tick(sc: Scenario) -> int:
+    """The tick after the last disturbance that ends is over (0 without one); one that never ends is not waited for."""
+    ends = [k1 for k0, k1 in (d.ticks(sc.dt) for d in sc.disturbances) if k1 != NO_END]
+    return max(ends, default=0)
 
 
 def _plant(sc: Scenario, seed: int, viewer: bool):
@@ -211,6 +218,11 @@ def build(sc: Scenario, planner: str = "foot_guided", seed: int = 0, duration: f
         check_run_length(sc, len(plan))  # a goal's step count is known only now
     capacity = max_ticks(sc, params, duration, len(plan))
     if capacity > MAX_TICKS:
+        quiet = last_disturbance_tick(sc)
+        if duration is None and capacity == quiet + int(round(SETTLE_DURATION / sc.dt)) + 1:
+            raise ScenarioError(f"{sc.path}: disturbances: the last ends at {quiet * sc.dt:g} s, and with "
+                                f"{SETTLE_DURATION:g} s to settle the run would be {capacity} ticks of {sc.dt} s, more "
+                                f"than {MAX_TICKS} (got an end at {quiet * sc.dt:g} s)")
         raise ScenarioError(f"{sc.path}: duration: {capacity} ticks of {sc.dt} s is more than {MAX_TICKS} "
                             f"(got {duration!r})")
     zeta0 = math.sqrt(9.8 / (est0.p_world_com[2] - est0.p_world_foot[Side.LEFT][2]))
@@ -240,7 +252,7 @@ def run(setup: Setup, progress=None, observer=None, stop: StopRequest | None = N
     trace = Trace(capacity, sc.dt, plant.trace_signals)
     plant_stages = tuple(plant.stage_ns)
     ticks_ns = array.array("q")  # a row a tick, flat: STAGES then the plant's stages [ns] (8 bytes a value)
-    settled = _SettleClock(sc.dt, setup.until_settled)
+    settled = _SettleClock(sc.dt, setup.until_settled, last_disturbance_tick(sc))
     stop = stop if stop is not None else StopRequest()
     fall, stop_reason = None, None
     clock = time.perf_counter_ns
@@ -307,11 +319,13 @@ def run(setup: Setup, progress=None, observer=None, stop: StopRequest | None = N
 
 
 class _SettleClock:
-    """SETTLE_DURATION after the plan is done the run ends (unless a duration is imposed)."""
+    """SETTLE_DURATION after the plan is done, and after `quiet_tick` (the last disturbance's end), the run ends
+    (unless a duration is imposed)."""
 
-    def __init__(self, dt: float, until_settled: bool):
+    def __init__(self, dt: float, until_settled: bool, quiet_tick: int = 0):
         self.settle_ticks = int(round(SETTLE_DURATION / dt))
         self.until_settled = until_settled
+        self.quiet_tick = quiet_tick
         self.done_tick: int | None = None
 
     def reached(self, k: int, walker: Walker) -> bool:
@@ -319,7 +333,7 @@ class _SettleClock:
             if not walker.done:
                 return False
             self.done_tick = k
-        return self.until_settled and k - self.done_tick >= self.settle_ticks
+        return self.until_settled and k - max(self.done_tick, self.quiet_tick) >= self.settle_ticks
 
 
 def final_state(est, walker: Walker) -> tuple[bool, bool]:
