@@ -146,13 +146,14 @@ def test_argument_errors(tmp_path, capsys, monkeypatch):
 def test_shipped_sweeps_are_valid():
     counts = {p.stem: len(expand(load_sweep(p))) for p in sorted((SCENARIOS / "sweeps").glob("*.toml"))}
     impulses = {f"{robot}_{direction}_impulse{planner}": 32 for robot in ("talos", "g1")
-                for direction in ("lateral", "sagittal") for planner in ("", "_dcm")}
+                for direction in ("lateral", "sagittal") for planner in ("", "_dcm", "_preview")}
     assert counts == {"g1_lateral_push": 18, "point_mass_push_samples": 40, "talos_forward_push": 18,
                       "talos_lateral_push": 18, "talos_step_length": 16, "talos_step_timing": 20,
                       "talos_random_terrain": 100, "g1_random_terrain": 100, "talos_mismatch": 30,
                       "talos_flat_family": 80, "g1_flat_family": 64, "talos_double_support_impulse": 24,
-                      "g1_double_support_impulse": 24, "g1_mismatch": 30, "g1_lateral_impulse_large": 32,
-                      "g1_sagittal_impulse_large": 32, "talos_random_terrain_limits": 100,
+                      "g1_double_support_impulse": 24, "talos_double_support_impulse_baselines": 48,
+                      "g1_double_support_impulse_baselines": 48, "g1_mismatch": 30, "g1_lateral_impulse_large": 48,
+                      "g1_sagittal_impulse_large": 48, "talos_random_terrain_limits": 100,
                       "g1_random_terrain_limits": 100, "talos_random_climbs": 100, "g1_random_climbs": 100,
                       "talos_stair_limits": 12, "g1_stair_limits": 15, **impulses}
 
