@@ -7,7 +7,8 @@ II-C, III), in the manner of lipm_walking_controller's states.
                     for `saturated_lift_off` (a push), the swing foot lifts off (t + T_L) -> SINGLE_SUPPORT;
                     a saturated law whose capture point is over the leaving foot holds the double support,
                     drawing it toward the pivot until the law's ZMP is inside the pivot sole (`_update_hold`);
-                    the landing moves only for a capture point outside both soles (inside, they bring it back);
+                    without `saturated_lift_off` the landing moves only for a capture point outside both soles
+                    (inside, the double support brings it back; with it, the foot lifts off soon anyway);
                     a lift-off that comes late delays the landing, to keep `min_swing_duration` and, for the
                     path known at lift-off, a swing no faster than `max_swing_speed`
     SINGLE_SUPPORT  enter: a tractor on a new swing path          run: the law over the pivot sole, the tractor
@@ -400,9 +401,9 @@ class Walker:
     # ---- the law, shared by both stepping phases ------------------------------------------------------
     def _law(self, k: int, est: Estimate, both_feet: bool, modify: bool = True):
         """The planner's desired ZMP over the region in force, after any duration extension or (with `modify`)
-        landing-point modification, which a double support makes only for a capture point outside both soles:
-        (context, zmp (2,), com_acc (2,), region, pivot sole, how far [m] the zmp lies outside the region, <= 0
-        inside)."""
+        landing-point modification, which a double support that waits for the law (no `saturated_lift_off`) makes
+        only for a capture point outside both soles: (context, zmp (2,), com_acc (2,), region, pivot sole, how far
+        [m] the zmp lies outside the region, <= 0 inside)."""
         step = self.current_step
         pivot = step.side.other
         p_pivot = est.p_world_foot[pivot]
@@ -415,8 +416,9 @@ class Walker:
         region = self.support_region(est, None, self._law_sole) if both_feet else pivot_sole
         zmp, com_acc = self.planner.desired(ctx)
         outside = region.signed_distance(zmp)
-        if both_feet and modify and outside > 0.0 and region.contains(ctx.cp):
-            modify = False  # both soles hold a capture point inside them without a step: the landing stays
+        if both_feet and modify and outside > 0.0 and math.isinf(self.params.saturated_lift_off) \
+                and region.contains(ctx.cp):
+            modify = False  # a double support that waits for the law brings a capture point inside it back
         if outside > 0.0 and self.planner.extends:
             zmp, com_acc, region, outside = self._extend(k, ctx, zmp, com_acc, region, outside,
                                                          float(est.yaw_world_foot[pivot]), modify)

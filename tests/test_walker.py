@@ -441,9 +441,9 @@ def _standing(cp_y: float) -> "Estimate":
 def test_a_double_support_holds_a_capture_point_over_the_leaving_foot_until_the_law_can_lift_it():
     """The right foot is to step, the capture point at rest over it (y -0.09 m, inside both soles): the law over
     the left pivot asks for its ZMP 59 mm outside both soles. Held, the ZMP is the capture-point regulator's,
-    cp + settle_rate / zeta (cp - pivot), clipped to both soles (on their right edge), the landing stays (both
-    soles hold the capture point), and the foot stays down while the capture point is there, midway between the
-    feet and 0.03 m from the pivot (the law's ZMP still outside the pivot sole); 0.02 m from the pivot it lifts."""
+    cp + settle_rate / zeta (cp - pivot), clipped to both soles (on their right edge), the landing stays where
+    the first saturated tick left it, and the foot stays down while the capture point is there and midway
+    between the feet (the law's ZMP still outside the pivot sole); 0.04 m from the pivot it lifts."""
     walker = Walker([Footstep(Side.RIGHT, np.array([0.15, -0.1, 0.0]))],
                     WalkParams(saturated_lift_off=0.01, sole=SoleShape(0.18, 0.06, 0.05)))
     for k in range(50):  # 50 ms: five times saturated_lift_off
@@ -453,15 +453,14 @@ def test_a_double_support_holds_a_capture_point_over_the_leaving_foot_until_the_
         np.testing.assert_allclose(command.zmp[:2], [0.0, -0.13], atol=1e-12)
     (held,) = [e for e in walker.events if e.kind is EventKind.DOUBLE_SUPPORT_HELD]
     assert held.tick == 0 and held.data["outside"] > 0.05  # measured 58.7 mm
+    landing = walker.steps[0].p_world.copy()
     for k in range(50, 100):
         walker.tick(k, _standing(0.0))
         assert walker.phase is Phase.DOUBLE_SUPPORT
-    walker.tick(100, _standing(0.07))
-    assert walker.phase is Phase.DOUBLE_SUPPORT
-    assert not [e for e in walker.events if e.kind is EventKind.LANDING_MODIFIED]
-    np.testing.assert_array_equal(walker.steps[0].p_world, [0.15, -0.1, 0.0])
+    assert not [e for e in walker.events if e.kind is EventKind.LANDING_MODIFIED and e.tick > 0]
+    np.testing.assert_array_equal(walker.steps[0].p_world, landing)
     assert not [e for e in walker.events if e.kind is EventKind.LIFT_OFF_SATURATED]
-    walker.tick(101, _standing(0.08))
+    walker.tick(100, _standing(0.06))
     assert walker.phase is Phase.SINGLE_SUPPORT
 
 
@@ -475,9 +474,9 @@ def _standing_at(cp_x: float) -> "Estimate":
 def test_a_double_support_keeps_its_landing_while_both_soles_hold_the_capture_point():
     """Standing before a right step to (0.15, -0.1) m, the capture point at rest behind the ankles: the law over
     the left pivot asks for its ZMP behind the heels (x -0.05 m), 25 mm and 55 mm outside both soles with the
-    capture point at x -0.03 and -0.045 m (inside them). Both soles can bring it back without a step, so the
-    landing stays (the modification had moved it 0.29 m and 0.62 m back, behind the feet); 30 mm past the
-    heels it moves back."""
+    capture point at x -0.03 and -0.045 m (inside them). A double support that waits for the law (no
+    saturated_lift_off) brings it back without a step, so the landing stays (the modification had moved it 0.29 m
+    and 0.62 m back, behind the feet); 30 mm past the heels it moves back."""
     for cp_x, outside in ((-0.03, 0.0248), (-0.045, 0.0548)):
         walker = Walker([Footstep(Side.RIGHT, np.array([0.15, -0.1, 0.0]))],
                         WalkParams(modify_landing=True, sole=SoleShape(0.18, 0.06, 0.05)))
