@@ -398,22 +398,16 @@ def test_a_lift_off_that_never_comes_is_made_when_overdue(tmp_path, monkeypatch)
     assert r.completed
 
 
-def _double_support_push(calm, tmp_path, monkeypatch, force_y: float):
-    """The walk pushed sideways (force_y [N] for PUSH_DURATION) from the tick after its first landing, held in
-    double support for lift_off_wait 0.3 s, with saturated_lift_off 0.01 s."""
-    landing = calm.walker.landings[0].tick
-    push = {"kind": "push", "start": (landing + 1) * calm.trace.dt, "duration": PUSH_DURATION,
-            "force": [0.0, force_y, 0.0]}
-    _with_params(monkeypatch, lift_off_wait=0.3, saturated_lift_off=0.01)
-    return _scenario(tmp_path, 0.8, STEPS, [push]), landing
-
-
 def test_a_double_support_whose_law_stays_saturated_lifts_off(calm, tmp_path, monkeypatch):
     """Held in double support (lift_off_wait 0.3 s), a 10 N s sideways push toward the pivot right after the first
     landing takes the law's ZMP outside both soles: the lift-off comes on the tick the saturation has lasted
     saturated_lift_off, with a LIFT_OFF_SATURATED event, not after the wait (read from the trace's zmp_outside).
     The capture point is nearer the pivot sole than the leaving one, so the double support does not hold."""
-    sc, landing = _double_support_push(calm, tmp_path, monkeypatch, 10.0)
+    landing = calm.walker.landings[0].tick
+    push = {"kind": "push", "start": (landing + 1) * calm.trace.dt, "duration": PUSH_DURATION,
+            "force": [0.0, 10.0, 0.0]}
+    sc = _scenario(tmp_path, 0.8, STEPS, [push])
+    _with_params(monkeypatch, lift_off_wait=0.3, saturated_lift_off=0.01)
     r = run_scenario(sc)
     assert r.completed
     (event,) = [e for e in r.walker.events if e.kind is EventKind.LIFT_OFF_SATURATED]

@@ -149,13 +149,18 @@ def max_ticks(sc: Scenario, params: WalkParams, duration: float | None, n_steps:
         return int(round(duration / sc.dt))
     worst = n_steps * (params.step_duration + params.first_step_extra / max(n_steps, 1) + params.max_extension) \
         + SETTLE_DURATION + 1.0
-    return max(int(math.ceil(worst / sc.dt)), last_disturbance_tick(sc) + int(round(SETTLE_DURATION / sc.dt)) + 1)
+    return max(int(math.ceil(worst / sc.dt)), _ticks_to_settle_disturbances(sc))
 
 
 def last_disturbance_tick(sc: Scenario) -> int:
     """The tick after the last disturbance that ends is over (0 without one); one that never ends is not waited for."""
     ends = [k1 for k0, k1 in (d.ticks(sc.dt) for d in sc.disturbances) if k1 != NO_END]
     return max(ends, default=0)
+
+
+def _ticks_to_settle_disturbances(sc: Scenario) -> int:
+    """The ticks a run needs for its last disturbance to end and SETTLE_DURATION to pass after it."""
+    return last_disturbance_tick(sc) + int(round(SETTLE_DURATION / sc.dt)) + 1
 
 
 def _plant(sc: Scenario, seed: int, viewer: bool):
@@ -219,7 +224,7 @@ def build(sc: Scenario, planner: str = "foot_guided", seed: int = 0, duration: f
     capacity = max_ticks(sc, params, duration, len(plan))
     if capacity > MAX_TICKS:
         quiet = last_disturbance_tick(sc)
-        if duration is None and capacity == quiet + int(round(SETTLE_DURATION / sc.dt)) + 1:
+        if duration is None and capacity == _ticks_to_settle_disturbances(sc):
             raise ScenarioError(f"{sc.path}: disturbances: the last ends at {quiet * sc.dt:g} s, and with "
                                 f"{SETTLE_DURATION:g} s to settle the run would be {capacity} ticks of {sc.dt} s, more "
                                 f"than {MAX_TICKS} (got an end at {quiet * sc.dt:g} s)")
