@@ -294,6 +294,16 @@ class WbcParams:
     # their torque, hence the centre of pressure under the sole, is mostly the feed-forward's (1: off).
     stance_ankle_gain: float = 0.3
     ankle_joints: str = ""  # regex with "{side}" (left / right) matching a foot's ankle joints
+    # The stabilizer (controller.stabilizer), off at 0. COP feedback: each foot on the ground gets the ankle
+    # torque gain x F_z x (desired - measured COP) on top of its PD and feed-forward, the desired COP being the
+    # desired ZMP on the stance sole in single support and its split between the soles in double support, the
+    # soles shrunk by `cop_feedback_margin`. Above ~0.6 the loop, one tick late, oscillates.
+    cop_feedback_gain: float = 0.0  # [-]
+    cop_feedback_margin: float = 0.01  # [m]
+    # Foot force difference control in double support: the feet's targets move apart vertically at this rate per
+    # newton of error in (f_left - f_right), leaking away with `force_difference_leak_time`.
+    force_difference_gain: float = 0.0  # [m/(N s)]
+    force_difference_leak_time: float = 0.1  # [s]
     # Measured-ZMP compensation, off at 0: eps low-passes (w * measured COP + (1 - w) * the reference's
     # inverse-dynamics COP) - the model's input, so the reference shifts until the MEASURED COP is on the desired.
     zmp_compensation_measured: float = 0.0  # w
@@ -315,6 +325,13 @@ class WbcParams:
         if not self.zmp_reference_max_outside >= 0.0:  # also NaN
             raise ValueError(f"WbcParams.zmp_reference_max_outside must be >= 0 m, inf for off "
                              f"(got {self.zmp_reference_max_outside!r})")
+        for name in ("cop_feedback_gain", "cop_feedback_margin", "force_difference_gain"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"WbcParams.{name} must be finite and >= 0 (got {value!r})")
+        if not (math.isfinite(self.force_difference_leak_time) and self.force_difference_leak_time > 0.0):
+            raise ValueError(f"WbcParams.force_difference_leak_time must be finite and > 0 s "
+                             f"(got {self.force_difference_leak_time!r})")
         for name in ("zmp_compensation_bias_time", "anchor_time"):  # [s] time constants, 0 for off
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):

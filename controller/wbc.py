@@ -20,10 +20,15 @@ Per 1 ms tick (`WholeBodyController.update`):
    follows a reference state integrated from the tractor's traction f_VT (eq. 32: the foot acceleration,
    computed by the tractor on the measured foot), so the reference leads the measurement as position
    control needs.
+   The stabilizer (controller.stabilizer) splits the desired ZMP between the feet on the ground; with
+   `force_difference_gain` the feet's targets move apart vertically until the measured normal forces share the
+   weight so.
 3. One placo KinematicsSolver step: support feet hard, swing foot, COM, trunk upright, posture (soft).
 4. dq = (q_k - q_{k-1}) / dt (with `lift_off_keep_velocity`, kept on a lift-off tick: releasing the foot's
    hard task jumps the IK's solution, which is no motion), ddq by finite difference (low-passed), feed-forward
-   torques of (q, dq, ddq) (controller.feedforward), actuator targets  ctrl = q + (kv / kp) dq + tau_ff / kp.
+   torques of (q, dq, ddq) (controller.feedforward), actuator targets  ctrl = q + (kv / kp) dq + tau_ff / kp;
+   with `cop_feedback_gain`, each foot's ankle targets add the torque that moves its measured COP toward its
+   share of the split.
 
 Frames: world; the IK's world is anchored on the measured feet at every touchdown.
 """
@@ -39,6 +44,8 @@ import numpy as np
 import pinocchio as pin
 
 from controller.feedforward import FeedForward, InverseDynamicsFeedForward
+from controller.stabilizer import (ankle_torque_map, cop_feedback_torque, distribute_zmp, force_difference_step,
+                                   sole_point)
 from controller.support import Side
 from controller.types import Command, Estimate, Phase, WbcParams, mid_angle, wrap_angle
 
@@ -155,6 +162,11 @@ class WholeBodyController:
         self.kp, self.kv = self.kp_nominal.copy(), self.kv_nominal.copy()
         self.inv_kp = 1.0 / self.kp
         self.foot_frames = {s: f"{s.value}_foot" for s in Side}
+        m = params.cop_feedback_margin  # the stabilizer's soles: [m] half length and width, shrunk by the margin
+        self.sole_half = (0.5 * robot.sole_size[0] - m, 0.5 * robot.sole_size[1] - m)
+        self.ankle_actuators = {s: np.flatnonzero(self.ankles[s]) for s in Side}
+        self.ankle_torque_map = {s: ankle_torque_map(self.model, q0, self.foot_frames[s], self.q_index,
+                                                     self.ankle_actuators[s]) for s in Side}
 
         solver = placo.KinematicsSolver(self.robot)
         solver.mask_fbase(False)
@@ -202,6 +214,7 @@ class WholeBodyController:
         self._bias_alpha = dt / (tb + dt) if tb > 0 else 0.0
         self.cop_bias = np.zeros(2)  # [m] low-passed (1 - w) * (measured COP - the reference's COP), world frame
         self._height_alpha = dt / (params.com_height_time + dt)
+        self._dz_feet = 0.0  # [m] force difference control's vertical offset between the feet (left down > 0)
 
     # ---- feet -----------------------------------------------------------------------------------------
     def _set_swing(self, swing: Side | None, foot_pose) -> None:
@@ -247,12 +260,14 @@ class WholeBodyController:
 
     # ---- the tick ---------------------------------------------------------------------------------------
     def update(self, cmd: Command | None, foot_pose, hold: bool = False,
-               est: Estimate | None = None, cop: np.ndarray | None = None) -> JointTargets:
+               est: Estimate | None = None, cop: np.ndarray | None = None,
+               foot_cop: dict | None = None, foot_load: dict | None = None) -> JointTargets:
         """One tick. cmd: the walker's command (None or hold=True: keep the reference still, e.g. while the
         robot settles); foot_pose(side) -> measured T_world_foot (4, 4), called when a foot touches down; est: the
         measured state, for the optional pull of the reference COM toward it (`com_pull_*`); cop: the measured
         COP (3,) [m] of the last tick (NaN in the air), for the measured-ZMP compensation
-        (`zmp_compensation_measured`)."""
+        (`zmp_compensation_measured`); foot_cop / foot_load: Side -> each foot's measured COP (3,) [m] and
+        normal force [N] of the last tick, for the stabilizer (`cop_feedback_gain`, `force_difference_gain`)."""
         t0 = time.perf_counter_ns()
         dt, p = self.dt, self.params
         swing = cmd.swing_side if (cmd is not None and cmd.phase is Phase.SINGLE_SUPPORT) else None
@@ -288,6 +303,9 @@ class WholeBodyController:
             self.trunk_task.R_world_frame = _yaw_matrix(self._trunk_yaw())
         self.com_task.target_world = self.com.p
         supports = self._supports(zmp)
+        split = self._split(zmp, swing) if (p.cop_feedback_gain > 0.0 or p.force_difference_gain > 0.0) else None
+        if p.force_difference_gain > 0.0 and foot_load is not None and not hold:
+            self._force_difference(split, foot_load)
 
         self.solver.solve(True)
         self.robot.update_kinematics()
@@ -321,7 +339,52 @@ class WholeBodyController:
             self.eps[0] = min(max(float(self.eps[0]), -bound), bound)
             self.eps[1] = min(max(float(self.eps[1]), -bound), bound)
         ctrl = q[self.q_index] + self.kv_over_kp * dq[self.v_index] + ff.tau * self.inv_kp
+        if p.cop_feedback_gain > 0.0 and foot_cop is not None and not hold and split is not None:
+            for side, cop_desired in split[1].items():
+                self._cop_feedback(ctrl, side, cop_desired, foot_cop[side], foot_load[side])
         return JointTargets(ctrl, self.kp, self.kv, q, dq, ff, self.com.p.copy(), self.eps.copy())
+
+    def _split(self, zmp: np.ndarray | None, swing: Side | None) -> tuple[float, dict] | None:
+        """(right foot's load share [-], Side -> desired COP (x, y) [m]) of the feet on the ground, from the desired
+        ZMP (2,) [m] (None: none): in single support the ZMP on the stance sole, in double support its split."""
+        if zmp is None:
+            return None
+        if swing is not None:
+            stance = swing.other
+            return (1.0 if stance is Side.RIGHT else 0.0,
+                    {stance: sole_point(self.foot_target[stance], self.sole_half, zmp)})
+        r, cl, cr = distribute_zmp(zmp, self.foot_target[Side.LEFT], self.foot_target[Side.RIGHT], self.sole_half)
+        return r, {Side.LEFT: cl, Side.RIGHT: cr}
+
+    def _force_difference(self, split, foot_load: dict) -> None:
+        """Foot force difference control (controller.stabilizer): in double support toward the split's normal
+        forces, the measured total shared by its load share; in single support dz leaks away. The feet on the
+        ground are held dz / 2 below (left) and above (right) where they touched down."""
+        p = self.params
+        fl, fr = float(foot_load[Side.LEFT]), float(foot_load[Side.RIGHT])
+        if self.swing is None and split is not None:
+            r = split[0]
+            df_desired = (1.0 - 2.0 * r) * (fl + fr)  # (1 - r) F - r F
+            self._dz_feet = force_difference_step(self._dz_feet, df_desired, fl - fr, p.force_difference_gain,
+                                                  p.force_difference_leak_time, self.dt)
+        else:
+            self._dz_feet = force_difference_step(self._dz_feet, 0.0, 0.0, 0.0, p.force_difference_leak_time,
+                                                  self.dt)
+        for s, sign in ((Side.LEFT, -0.5), (Side.RIGHT, 0.5)):
+            if s is not self.swing:
+                T = self.foot_target[s].copy()
+                T[2, 3] += sign * self._dz_feet
+                self.foot_task[s].T_world_frame = T
+
+    def _cop_feedback(self, ctrl: np.ndarray, side: Side, cop_desired, cop: np.ndarray, load: float) -> None:
+        """Add to the ankle targets of the foot `side` the torque (`cop_feedback_gain`) that moves its measured COP
+        (3,) [m] under the normal force load [N] toward cop_desired (2,) [m]."""
+        if not cop[0] == cop[0] or load <= 0.0:  # NaN: not in contact
+            return
+        tx, ty = cop_feedback_torque(self.foot_target[side], cop_desired, cop, load, self.params.cop_feedback_gain)
+        inv_kp = self.inv_kp
+        for i, (mx, my) in zip(self.ankle_actuators[side].tolist(), self.ankle_torque_map[side].tolist()):
+            ctrl[i] += (mx * tx + my * ty) * float(inv_kp[i])  # floats: numpy's fancy indexing costs ~10 us here
 
     def _approach(self, side: Side, anchor: np.ndarray) -> None:
         """Move a landed foot's target one tick toward its measured pose (first-order, `anchor_time`)."""

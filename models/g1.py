@@ -66,6 +66,8 @@ PROFILE = RobotProfile(
     # straightened the trailing knee to its limit within 0.25 s (IK jumps, every leg joint saturated).
     # zmp_compensation_time 5 ms follows the swing leg's share of the ZMP (3 ms swayed with 3 ticks of latency).
     # com_height_lead_down: 0.08 m down, the landing leg arrived stretched (IK singular) and the G1 fell.
+    # The stabilizer (controller.stabilizer): COP feedback at half the error, foot force difference control at
+    # 1e-4 m/(N s) (models/README.md).
     # com_reference_measured, zmp_reference_max_outside 2 cm: after a push the reference COM neither runs off on
     # its own pendulum nor follows a saturated demand off the soles (with saturated_lift_off: 50 of 64 push cells
     # against 43).
@@ -73,5 +75,6 @@ PROFILE = RobotProfile(
                   zmp_compensation_measured=1.0, zmp_compensation_time=0.005, com_height_lead_up=1.0,
                   com_height_lead_down=True,
                   com_reference_measured=True,
-                  zmp_reference_max_outside=0.02),
+                  zmp_reference_max_outside=0.02,
+                  cop_feedback_gain=0.5, force_difference_gain=1e-4),
 )

@@ -51,6 +51,9 @@ def _pushed(scenarios_dir, tmp_path, name: str, start: float, force, duration: f
     return path
 
 
+NO_STABILIZER = {"cop_feedback_gain": 0.0, "force_difference_gain": 0.0}  # WbcParams: the stabilizer off
+
+
 def _with_profile(monkeypatch, robot: str, gait: dict | None = None, wbc: dict | None = None) -> None:
     """Run the next scenarios of `robot` with these GaitSettings / WbcParams fields changed. Both registries hold
     the profile: PROFILES gives the walker its settings, ROBOTS builds the plant's whole-body controller."""
@@ -284,7 +287,8 @@ def test_talos_follows_the_swing_legs_share_of_the_zmp_and_bears_a_late_estimate
     mm). On a walk whose estimate and COP come 3 ticks late the single-support p95 is 14.1 mm; from the measured
     COP alone (the profile before) the filter passed on all the delay: 23.5 mm. A lateral push of 30 N s toward
     the stance side late in the step is borne; without the bias the reference's COP, which does not see the
-    push, holds half the target and the walk falls."""
+    push, holds half the target and the walk falls. With the stabilizer the compensation on the measured COP alone
+    bears the delay too (13.9 mm): the 23.5 mm is checked without it."""
     import tomllib
 
     from conftest import SCENARIOS
@@ -312,7 +316,7 @@ def test_talos_follows_the_swing_legs_share_of_the_zmp_and_bears_a_late_estimate
     assert walk(pushed)["completed"]
     _with_profile(monkeypatch, "talos", wbc={"zmp_compensation_bias_time": 0.0})
     assert not walk(pushed)["completed"]
-    _with_profile(monkeypatch, "talos", wbc={"zmp_compensation_measured": 1.0})
+    _with_profile(monkeypatch, "talos", wbc={"zmp_compensation_measured": 1.0, **NO_STABILIZER})
     assert ss_p95(late) > 0.020
 
 
@@ -497,12 +501,13 @@ def test_the_g1_steps_out_of_forward_pushes_its_old_reference_fell_under(force, 
     """10 N s forward in step 2: with the G1's profile the walk completes; without `saturated_lift_off`,
     `com_reference_measured` and `zmp_reference_max_outside` (the profile before them) it falls (the sagittal
     push sweep; measured at each onset; at 1.85 s it also completes without them since the gentle touchdowns).
-    13 N s forward, held at 1.85 s with them before the 2 mm touchdown depth, falls there since."""
+    13 N s forward, held at 1.85 s with them before the 2 mm touchdown depth, falls there since. The profile before
+    them is run without the stabilizer too: with it, it completes at 1.65 s."""
     path = _pushed(scenarios_dir, tmp_path, "g1_flat", start, force, 0.1)
     result = run_scenario(load(path))
     assert result.completed, result.fall_reason
     _with_profile(monkeypatch, "g1", gait={"saturated_lift_off": float("inf")},
-                  wbc={"com_reference_measured": False, "zmp_reference_max_outside": float("inf")})
+                  wbc={"com_reference_measured": False, "zmp_reference_max_outside": float("inf"), **NO_STABILIZER})
     assert not run_scenario(load(path)).completed
 
 
@@ -525,13 +530,15 @@ def test_talos_walks_on_after_catching_40_n_s_backward(start, scenarios_dir, tmp
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("robot,onsets,bounds", [("talos", (1.25, 1.55, 1.85, 2.15), (27.2, 27.0, 33.2, 51.5)),
-                                                 ("g1", (1.45, 1.65, 1.85, 2.05), (None, 8.0, 10.8, 17.9))])
+@pytest.mark.parametrize("robot,onsets,bounds", [("talos", (1.25, 1.55, 1.85, 2.15), (27.5, 27.2, 33.2, 51.5)),
+                                                 ("g1", (1.45, 1.65, 1.85, 2.05), (None, 8.1, 11.0, 18.0))])
 def test_the_one_step_push_limits_of_the_sweeps_base_walks(scenarios_dir, robot, onsets, bounds):
     """The limits the README holds against the push sweeps' maps (`footguided push-limits`): both robots
     survive every stance-side cell in single support under them and fall in every one above. TALOS's first onset is in
     single support since its lift-off came earlier (1.234 s; 1.271 s before the gentle touchdowns); the G1's is
-    in double support, where either foot may step."""
+    in double support, where either foot may step. With the stabilizer the base walks' capture points end 0.1-0.8
+    mm further from the outer edges (TALOS 27.2 / 27.0 N s at the first two onsets before, the G1 8.0 / 10.8 /
+    17.9)."""
     from tools.loop import run_scenario
     from tools.push_limits import limits
     from tools.scenario import load
@@ -602,14 +609,41 @@ def test_the_g1_catches_a_push_toward_its_stance_foot(impulse, start, rule, even
 
 
 @pytest.mark.slow
-def test_the_g1_lifts_off_when_its_capture_point_runs_toward_the_new_pivot(scenarios_dir, tmp_path):
+def test_the_g1_lifts_off_when_its_capture_point_runs_toward_the_new_pivot(scenarios_dir, tmp_path, monkeypatch):
     """13 N s forward at 1.85 s: the catch step lands 0.28 m ahead with the capture point between the feet,
     nearer the new pivot's sole. The saturated double support lifts off (the capture point runs onto the pivot and
     the next step catches it) and does not hold: held there (tried: whenever the capture point was inside both
-    soles) the capture point was brought onto the pivot point, the next swing dragged, and the walk fell."""
+    soles) the capture point was brought onto the pivot point, the next swing dragged, and the walk fell. With the
+    stabilizer the walk completes without a saturated double support; the rule is checked without it."""
     from controller.types import EventKind
 
-    result = run_scenario(load(_pushed(scenarios_dir, tmp_path, "g1_flat", 1.85, (130.0, 0.0, 0.0), 0.1)))
+    path = _pushed(scenarios_dir, tmp_path, "g1_flat", 1.85, (130.0, 0.0, 0.0), 0.1)
+    assert run_scenario(load(path)).completed
+    _with_profile(monkeypatch, "g1", wbc=NO_STABILIZER)
+    result = run_scenario(load(path))
     assert result.completed, result.fall_reason
     kinds = [e.kind for e in result.walker.events]
     assert EventKind.LIFT_OFF_SATURATED in kinds and EventKind.DOUBLE_SUPPORT_HELD not in kinds
+
+
+@pytest.mark.slow
+def test_the_stabilizer_keeps_the_lift_off_cop_on_talos_fast_steps(monkeypatch, tmp_path):
+    """TALOS at the family's fastest corner (goal 2 m ahead, 0.30 m steps, T 0.6 s). Without the stabilizer the
+    new stance foot's COP sat on its outer edge through each double support, the leaving foot still carrying
+    100-400 N, and swung across the sole at the lift-off. Measured with it: SS ZMP p95 23.7 mm, CP at touchdown
+    p95 13.7 mm, DS p95 91.4 mm; without (`cop_feedback_gain` and `force_difference_gain` 0): 46.4, 14.2 and
+    127.5 mm."""
+    from tools.summary import summarise
+
+    def walk():
+        data = {"robot": "talos", "walk": {"step_duration": 0.6, "step_length": 0.30, "goal": [2.0, 0.0]}}
+        s = summarise(run_scenario(parse(data, tmp_path / "talos_fast.toml")))
+        assert s["completed"]
+        z = s["zmp_tracking"]
+        return z["single_support"]["p95"], z["double_support"]["p95"], s["cp_target_error"]["p95"]
+
+    ss, ds, cp = walk()
+    assert ss < 0.026 and ds < 0.100 and cp < 0.015, (ss, ds, cp)
+    _with_profile(monkeypatch, "talos", wbc=NO_STABILIZER)
+    ss, ds, cp = walk()
+    assert ss > 0.042 and ds > 0.115, (ss, ds, cp)

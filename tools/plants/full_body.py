@@ -95,7 +95,8 @@ class FullBodyPlant:
             zmp[:2] += self.zmp_disturbances.at(k)
             command = dataclasses.replace(command, zmp=zmp)
         try:
-            targets = self.wbc.update(command, self.mj.foot_pose, est=est, cop=est.p_world_cop)
+            targets = self.wbc.update(command, self.mj.foot_pose, est=est, cop=est.p_world_cop,
+                                      foot_cop=self.mj.foot_cop, foot_load=self.mj.foot_load)
         except RuntimeError as e:  # placo: the reference asks what the joints cannot do (a fall, usually)
             raise ControllerError(f"whole-body IK failed ({e})") from None
         self.stage_ns["ik"] = self.wbc.ik_ns
