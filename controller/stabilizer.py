@@ -25,7 +25,7 @@ import pinocchio as pin
 def sole_point(T_world_foot: np.ndarray, half_size: tuple[float, float], p_xy) -> tuple[float, float]:
     """(x, y) [m] the point of the rectangular sole of half length and width half_size [m], centred on the foot
     frame T_world_foot (4, 4) (level, heading from its x axis), closest to the point p_xy (2,) [m]."""
-    (c, _, _, ox), (s, _, _, oy) = T_world_foot[:2].tolist()  # plain floats: ~10x cheaper than numpy scalars
+    (c, _, _, ox), (s, _, _, oy) = T_world_foot[:2].tolist()  # plain floats: cheaper than numpy scalars
     dx, dy = float(p_xy[0]) - ox, float(p_xy[1]) - oy
     xf = min(max(c * dx + s * dy, -half_size[0]), half_size[0])
     yf = min(max(-s * dx + c * dy, -half_size[1]), half_size[1])

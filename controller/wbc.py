@@ -384,7 +384,7 @@ class WholeBodyController:
         tx, ty = cop_feedback_torque(self.foot_target[side], cop_desired, cop, load, self.params.cop_feedback_gain)
         inv_kp = self.inv_kp
         for i, (mx, my) in zip(self.ankle_actuators[side].tolist(), self.ankle_torque_map[side].tolist()):
-            ctrl[i] += (mx * tx + my * ty) * float(inv_kp[i])  # floats: numpy's fancy indexing costs ~10 us here
+            ctrl[i] += (mx * tx + my * ty) * float(inv_kp[i])  # floats: no fancy indexing on a 2-vector
 
     def _approach(self, side: Side, anchor: np.ndarray) -> None:
         """Move a landed foot's target one tick toward its measured pose (first-order, `anchor_time`)."""
