@@ -104,9 +104,11 @@ class Walker:
         self._lead_ticks = self._ticks(params.touchdown_lead)  # the law's horizon ends this early
         self._lead_predicted = self._lead_ticks  # [ticks] the current step's lead before the correction
         self._swing_over_edges = False  # the current swing, at its lift-off, passes an edge or changes height
-        # [ticks] how early each of the last touchdown_lead_window touchdowns came on its prediction, at first 0
-        # each (the model trusted): a correction needs most of the window, one re-timed step moves none
-        self._lead_errors = collections.deque([0] * params.touchdown_lead_window, maxlen=params.touchdown_lead_window)
+        # [ticks] how early each of the last touchdown_lead_window touchdowns came on its prediction: level swings
+        # whose step was neither re-aimed nor shortened (a pushed step's timing error is the push's, not the tow's);
+        # the correction is their median from the first one on
+        self._lead_errors = collections.deque(maxlen=params.touchdown_lead_window)
+        self._step_retimed = False  # the current step's landing was modified or its time shortened
         self._p_takeoff: np.ndarray | None = None  # [m] where the swing foot lifted off
         self._cp_error_scheduled: float | None = None  # [m] |CP - target| when the law's horizon ended
         # (tick, target [m], pivot ground [m], landing event data) of a law's horizon ending after its touchdown
@@ -344,6 +346,13 @@ class Walker:
             data["cp_target_error_scheduled"] = float(np.linalg.norm(cp - target))
             self._scheduled_after = None
 
+    def _note_retimed(self, k: int) -> None:
+        """A landing moved or a step shortened at tick k while the law's horizon was open: the touchdown's timing
+        error is the disturbance's, and the tow's lead learns nothing from it. (After the horizon the law runs on
+        its last tick, and a late touchdown's timing is still the tow's.)"""
+        if k < self._landing_tick - self._lead_ticks:
+            self._step_retimed = True
+
     def _cp_target_error(self, est: Estimate) -> float:
         """[m] the measured capture point's distance from the current step's target (`_cp_target`)."""
         step = self.current_step
@@ -365,8 +374,13 @@ class Walker:
                           cp_target=cp_target.tolist(), cp_target_error=float(np.linalg.norm(cp - cp_target)),
                           scheduled_tick=self._landing_tick - self._lead_ticks,
                           cp_target_error_scheduled=self._cp_error_scheduled)
-        if self.params.touchdown_lead_window > 0 and not self._swing_over_edges:  # ticks before the predicted one
-            self._lead_errors.append(self._landing_tick - self._lead_predicted - k)
+        early = self._landing_tick - self._lead_predicted - k  # [ticks] before the predicted touchdown
+        # The tow's bias is of the order of its predicted lead; a touchdown further off is a disturbance's (a step
+        # a push extended lands hundreds of ticks before its re-timed tick), and as the window's first sample it
+        # would end the next horizon that early.
+        if self.params.touchdown_lead_window > 0 and not self._swing_over_edges and not self._step_retimed \
+                and abs(early) <= self._lead_predicted:
+            self._lead_errors.append(early)
         if self._cp_error_scheduled is None:  # touchdown first: the CP is compared with this target then
             self._scheduled_after = (self._landing_tick - self._lead_ticks, cp_target,
                                      float(est.p_world_foot[step.side.other][2]), self.events[-1].data)
@@ -376,6 +390,7 @@ class Walker:
         self.tractor = None
         self._extension_failed_reported = False
         self._landing_rate_limited = False
+        self._step_retimed = False
         self._unloaded_ticks = 0
         self._step_start_tick = k
         self._landing_tick = k + self._ticks(self.params.step_duration)
@@ -557,6 +572,7 @@ class Walker:
             self._shift_plan(step.yaw, new.p_world[:2] - old)
         self.record_event(k, EventKind.LANDING_MODIFIED, foot=step.side.value, old=step.p_world.tolist(),
                           new=new.p_world.tolist())
+        self._note_retimed(k)
         self._extension_failed_reported = False  # a later failure in this step is news again
         if self.tractor is not None:  # re-aim the swing at the new landing point
             self._retarget_swing = True
@@ -617,6 +633,7 @@ class Walker:
         new_ticks = lo
         self.record_event(k, EventKind.STEP_SHORTENED, old_remaining=ticks * p.dt, new_remaining=new_ticks * p.dt,
                           two_step=two_step)
+        self._note_retimed(k)
         ctx.remaining_ticks = new_ticks
         self._landing_tick = k + new_ticks + self._lead_ticks
         return self._landing_for_zmp(step, ctx, new_ticks, aim)

@@ -245,8 +245,10 @@ class WalkParams:
     touchdown_lead: float = 0.0
     touchdown_lead_predicted: bool = False  # instead: from the towed foot predicted at lift-off, step by step
     # and corrected by the median timing error (touchdown against that prediction) of the last this many level
-    # swings: the tow model's bias, learnt; a median, so that a pushed, re-timed step does not re-time the next. A
-    # swing over a terrain edge or a height change neither learns nor is corrected (0: off)
+    # swings, from the first: the tow model's bias, learnt. A step whose landing moved or whose time was shortened
+    # while the law's horizon was open (a push), or whose touchdown came further from the prediction than the
+    # predicted lead (so with no lead nothing is learnt), teaches nothing; a median keeps one odd step from
+    # re-timing the next. A swing over a terrain edge or a height change neither learns nor is corrected (0: off)
     touchdown_lead_window: int = 0
     first_step_extra: float = 0.0  # [s] added to T of the first step (from standing the CP must first reach the pivot)
     cp_offset: bool = False  # aim the law at the periodic-gait capture point toward the next step, not the landing

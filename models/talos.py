@@ -30,10 +30,9 @@ PROFILE = RobotProfile(
     # 3x a fast step's touchdown (0.5 m/s, 2.4 kN) lifted the robot off its stance foot. Over an edge 3x: at 25x the
     # towed foot, hurried over the top, struck the edges (24 of 94 random walkways fell) (models/README.md).
     # lift_off_unloaded_time 10 ms: a one-tick dip of the leaving foot's force (the other foot's touchdown
-    # settling) let it lift still carrying ~600 N on turning steps. touchdown_lead_window 5: the predicted tow
-    # touched down 5-20 ms before the law's horizon ended; the median of the last 5 steps' errors is learnt, so
-    # a correction needs 3 of them: a push re-times the step it hits and the catch step after it, and a gain or
-    # a median of 3 learnt those and toppled the next step (models/README.md).
+    # settling) let it lift still carrying ~600 N on turning steps. touchdown_lead_window 5: the touchdowns came
+    # 2-10 ms before the predicted tow's (the tow's f_VT acts on the measured foot, which lags its reference);
+    # the median of the last 5 unpushed level steps' errors is learnt from the first (models/README.md).
     gait=GaitSettings(reach=0.45, swing_clearance=0.04, landing_by_contact=True, touchdown_depth=0.002,
                       min_swing_duration=0.3, lift_off_wait=0.1, lift_off_unloaded_time=0.01,
                       touchdown_lead_window=5, com_filter_rate=50.0, cp_offset=True,

@@ -530,15 +530,16 @@ def test_talos_walks_on_after_catching_40_n_s_backward(start, scenarios_dir, tmp
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("robot,onsets,bounds", [("talos", (1.25, 1.55, 1.85, 2.15), (27.5, 27.2, 33.2, 51.5)),
-                                                 ("g1", (1.45, 1.65, 1.85, 2.05), (None, 8.1, 11.0, 18.0))])
+@pytest.mark.parametrize("robot,onsets,bounds", [("talos", (1.25, 1.55, 1.85, 2.15), (27.5, 27.2, 33.3, 51.7)),
+                                                 ("g1", (1.45, 1.65, 1.85, 2.05), (None, 8.1, 11.0, 18.2))])
 def test_the_one_step_push_limits_of_the_sweeps_base_walks(scenarios_dir, robot, onsets, bounds):
     """The limits the README holds against the push sweeps' maps (`footguided push-limits`): both robots
     survive every stance-side cell in single support under them and fall in every one above. TALOS's first onset is in
     single support since its lift-off came earlier (1.234 s; 1.271 s before the gentle touchdowns); the G1's is
     in double support, where either foot may step. With the stabilizer the base walks' capture points end 0.1-0.8
     mm further from the outer edges (TALOS 27.2 / 27.0 N s at the first two onsets before, the G1 8.0 / 10.8 /
-    17.9)."""
+    17.9); with the touchdown lead learnt from the first step the later onsets' steps are timed otherwise (TALOS
+    33.2 / 51.5 N s at the last two before, the G1 18.0 at its last)."""
     from tools.loop import run_scenario
     from tools.push_limits import limits
     from tools.scenario import load
@@ -577,19 +578,20 @@ def test_the_g1_waits_out_a_force_dip_and_learns_its_touchdown_time(monkeypatch,
 
 @pytest.mark.slow
 @pytest.mark.parametrize("impulse,start,rule,event", [
-    (7.0, 1.45, "_beyond_one_step", "step_shortened"),  # in the double support just before the lift-off
+    (8.0, 1.45, "_beyond_one_step", "step_shortened"),  # in the double support just before the lift-off
     (16.0, 2.05, "_update_hold", "double_support_held"),  # under it (17.9 N s), the capture point over the stance foot
 ])
 def test_the_g1_catches_a_push_toward_its_stance_foot(impulse, start, rule, event, scenarios_dir, tmp_path,
                                                        monkeypatch):
-    """A 0.1 s push to the left onto the left foot (the lateral push sweeps' cells):
-    - 7 N s from 1.45 s, 20 ms before the right foot's lift-off, takes the capture point past the left sole's outer
+    """A 0.1 s push to the left onto the left foot (at the lateral push sweeps' onsets):
+    - 8 N s from 1.45 s, 20 ms before the right foot's lift-off, takes the capture point past the left sole's outer
       edge once the right foot is in the air, where it may not land: the step is shortened to its 0.2 s floor (a
       two-step STEP_SHORTENED), and after the touchdown the left foot lifts off at once (saturated) and steps out;
     - 16 N s at 2.05 s leaves it over the stance foot: the swing foot lands 0.74 s late beside it, and the double
       support holds (DOUBLE_SUPPORT_HELD), drawing the capture point toward the new pivot until the law's ZMP is
       inside that sole, instead of lifting the foot it is over.
-    Without the rule each fell (the sweeps before it)."""
+    Without the rule each falls. (The sweeps' 7 N s, the first case before the touchdown lead was learnt from the
+    first step, completes without the rule now.)"""
     from controller.gait import Walker
     from controller.types import EventKind
 

@@ -306,21 +306,37 @@ def _horizon_end_before_touchdown(result) -> list[int]:
 def test_the_touchdown_lead_learns_the_touchdowns_timing_error(tmp_path, monkeypatch):
     """touchdown_lead 20 ms on the point mass, whose step ends on the clock: every touchdown comes the whole
     lead after the law's horizon ended. With touchdown_lead_window 3 the lead is corrected by the median of the
-    last three steps' errors, taken as 0 before the first: one late touchdown moves nothing, from the second on
-    the horizon ends at the touchdown. Without the window, 20 ticks early every step."""
+    errors of the last three steps, from the first: after one touchdown the horizon ends at the touchdown.
+    Without the window, 20 ticks early every step. (The landing moves of the law's last 20 ticks, run on its
+    last tick once its horizon ended, do not count as a re-timed step.)"""
     _with_params(monkeypatch, touchdown_lead=0.02)
     sc = _scenario(tmp_path, 0.8, STEPS)
     assert _horizon_end_before_touchdown(run_scenario(sc)) == [20, 20, 20, 20]
     _with_params(monkeypatch, touchdown_lead=0.02, touchdown_lead_window=3)
     r = run_scenario(sc)
     assert r.completed
+    assert _horizon_end_before_touchdown(r) == [20, 0, 0, 0]
+
+
+def test_a_pushed_step_teaches_the_touchdown_lead_nothing(calm, tmp_path, monkeypatch):
+    """The walk above with a push in the first step's single support, which moves its landing while the law's
+    horizon is open: that step's timing error is the push's, so the second step keeps the predicted lead (20
+    ticks early); the second, unpushed, teaches the third."""
+    _with_params(monkeypatch, touchdown_lead=0.02, touchdown_lead_window=3)
+    dt = calm.trace.dt
+    r = run_scenario(_scenario(tmp_path, 0.8, STEPS, [_push(_centred_push_tick(calm, 1), dt, -20.0)]))
+    assert r.completed
+    first_landing = [e.tick for e in r.walker.events if e.kind is EventKind.LANDING][0]
+    scheduled = [e.data["scheduled_tick"] for e in r.walker.events if e.kind is EventKind.LANDING][0]
+    assert any(e.kind is EventKind.LANDING_MODIFIED and e.tick < scheduled for e in r.walker.events
+               if e.tick < first_landing)
     assert _horizon_end_before_touchdown(r) == [20, 20, 0, 0]
 
 
 def test_the_touchdown_lead_is_learnt_and_corrected_on_level_swings_only(tmp_path, monkeypatch):
     """The walk of the test above up a 0.03 m step: the two swings onto it keep the predicted lead and teach
     nothing (over an edge a foot lands otherwise than on the level: TALOS's stair-limit walks on 0.25 m treads
-    fell when they did); the level swings after them are corrected by what the first two taught."""
+    fell when they did); the level swings are corrected by what the level swings before them taught."""
     _with_params(monkeypatch, touchdown_lead=0.02, touchdown_lead_window=3)
     steps = [{"foot": "left", "at": [0.12, 0.05, 0.0]}, {"foot": "right", "at": [0.24, -0.05, 0.0]},
              {"foot": "left", "at": [0.42, 0.05, 0.03]}, {"foot": "right", "at": [0.42, -0.05, 0.03]},
@@ -329,7 +345,7 @@ def test_the_touchdown_lead_is_learnt_and_corrected_on_level_swings_only(tmp_pat
             "terrain": {"kind": "stairs", "start": 0.3, "rise": 0.03, "run": 0.3, "count": 1}}
     r = run_scenario(parse(data, tmp_path / "up.toml"))
     assert r.completed
-    assert _horizon_end_before_touchdown(r) == [20, 20, 20, 20, 0, 0]
+    assert _horizon_end_before_touchdown(r) == [20, 0, 20, 20, 0, 0]
 
 
 @pytest.mark.parametrize("window", [-1, 2.0, True])
