@@ -338,7 +338,7 @@ class Walker:
     def _note_law_horizon(self, k: int, est: Estimate) -> None:
         """At the end of the law's horizon (the scheduled landing tick), how close the capture point is to the
         law's target: for the step in the air, or for the last landing when its touchdown came first."""
-        if self.phase is Phase.SINGLE_SUPPORT and k == self._landing_tick - self._lead_ticks:
+        if self.phase is Phase.SINGLE_SUPPORT and k == self._horizon_end_tick:
             self._cp_error_scheduled = self._cp_target_error(est)
         if self._scheduled_after is not None and k == self._scheduled_after[0]:
             _, target, ground_z, data = self._scheduled_after
@@ -346,11 +346,16 @@ class Walker:
             data["cp_target_error_scheduled"] = float(np.linalg.norm(cp - target))
             self._scheduled_after = None
 
+    @property
+    def _horizon_end_tick(self) -> int:
+        """The tick the law's horizon ends: the landing tick less the touchdown lead."""
+        return self._landing_tick - self._lead_ticks
+
     def _note_retimed(self, k: int) -> None:
         """A landing moved or a step shortened at tick k while the law's horizon was open: the touchdown's timing
         error is the disturbance's, and the tow's lead learns nothing from it. (After the horizon the law runs on
         its last tick, and a late touchdown's timing is still the tow's.)"""
-        if k < self._landing_tick - self._lead_ticks:
+        if k < self._horizon_end_tick:
             self._step_retimed = True
 
     def _cp_target_error(self, est: Estimate) -> float:
@@ -372,7 +377,7 @@ class Walker:
         self.record_event(k, EventKind.LANDING, foot=step.side.value, error=landing.error,
                           cp_error=landing.cp_error, extended=self._step_extension_ticks * self.params.dt,
                           cp_target=cp_target.tolist(), cp_target_error=float(np.linalg.norm(cp - cp_target)),
-                          scheduled_tick=self._landing_tick - self._lead_ticks,
+                          scheduled_tick=self._horizon_end_tick,
                           cp_target_error_scheduled=self._cp_error_scheduled)
         early = self._landing_tick - self._lead_predicted - k  # [ticks] before the predicted touchdown
         # The tow's bias is of the order of its predicted lead; a touchdown further off is a disturbance's (a step
@@ -382,7 +387,7 @@ class Walker:
                 and abs(early) <= self._lead_predicted:
             self._lead_errors.append(early)
         if self._cp_error_scheduled is None:  # touchdown first: the CP is compared with this target then
-            self._scheduled_after = (self._landing_tick - self._lead_ticks, cp_target,
+            self._scheduled_after = (self._horizon_end_tick, cp_target,
                                      float(est.p_world_foot[step.side.other][2]), self.events[-1].data)
         self._cp_error_scheduled = None
         self._step_extension_ticks = 0
@@ -423,7 +428,7 @@ class Walker:
         pivot = step.side.other
         p_pivot = est.p_world_foot[pivot]
         zeta = self._zeta(est.p_world_com, p_pivot[2])
-        remaining = max(self._landing_tick - k - self._lead_ticks, 1)
+        remaining = max(self._horizon_end_tick - k, 1)
         ctx = StepContext(k, self.params.dt, zeta, est.p_world_com[:2], est.v_world_com[:2],
                           None if est.a_world_com is None else est.a_world_com[:2],
                           p_pivot[:2], self._aim(step, zeta, p_pivot[:2]), remaining)
