@@ -95,6 +95,14 @@ def test_talos_walks_four_steps(talos_smoke):
         assert set(summary["zmp_tracking"][phase]) == {"mean", "p95"}
     feasible, single = summary["zmp_tracking"]["single_support_feasible"], summary["zmp_tracking"]["single_support"]
     assert 0.0 < feasible["p95"] <= single["p95"]
+    from tools.sweep import summary_columns  # a sweep's results.csv row carries the same figures
+
+    row = summary_columns(summary)
+    assert (row["cp_target_p95"], row["cp_target_scheduled_p95"], row["ss_zmp_p95"], row["ss_zmp_feasible_p95"],
+            row["zmp_saturated_share"]) == (summary["cp_target_error"]["p95"],
+                                            summary["cp_target_error_scheduled"]["p95"], single["p95"],
+                                            feasible["p95"], summary["zmp_saturated_share"])
+    assert row["cp_target_p95"] > 0.0
 
 
 def test_talos_recording_has_the_robot(talos_smoke):

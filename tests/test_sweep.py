@@ -33,8 +33,9 @@ key = "disturbances.0.start"
 values = [0.5, 1.0]
 """
 HEADER = ["run", "disturbances.0.force.1", "disturbances.0.start", "seed", "exit", "completed", "fell",
-          "fall_reason", "steps_landed", "steps_planned", "max_cp_error", "ss_zmp_mean", "ss_zmp_p95",
-          "edge_contacts", "wall_time", "error"]
+          "fall_reason", "steps_landed", "steps_planned", "max_cp_error", "cp_target_p95", "cp_target_scheduled_p95",
+          "ss_zmp_mean", "ss_zmp_p95", "ss_zmp_feasible_p95", "zmp_saturated_share", "edge_contacts", "wall_time",
+          "error"]
 
 
 def write_sweep(tmp_path, body: str, base=BASE, name="s.toml"):
@@ -257,6 +258,11 @@ def test_outputs(reference):
     report = (out / "report.md").read_text()
     assert f"Made by `footguided sweep {p} --out {out} --workers 1 --quiet`" in report
     assert "| 20 | 2 | 1 | 0.50 | 0.09 - 0.91 | - | 0.0 |" in report
+    # the tracking figures over the 3 completed runs; the point mass has no measured COP, so no ZMP row
+    assert "| capture point at touchdown, distance from the law's target, p95 [mm] | 3 | 0.0 | 0.0 |" in report
+    assert "| share of ticks the desired ZMP saturates [%] | 3 | 0.0 | 0.0 |" in report
+    assert "measured COP|, p95" not in report
+    assert all(float(r["cp_target_p95"]) < 1e-9 and r["ss_zmp_feasible_p95"] == "" for r in rows)
     assert "| 0.5 | 2 | 2 | 1.00 | 0.34 - 1.00 | - | 0.0 |" in report
     assert ("- positive values: largest |value| at which every run completed: none; smallest |value| with a "
             "failure: 20") in report

@@ -53,7 +53,8 @@ from tools.scenario import ScenarioError, parse
 SWEEP_KEYS = ("name", "base", "seed", "samples", "axes")
 AXIS_KEYS = ("key", "values", "range", "choices")
 RESULT_COLUMNS = ("seed", "exit", "completed", "fell", "fall_reason", "steps_landed", "steps_planned",
-                  "max_cp_error", "ss_zmp_mean", "ss_zmp_p95", "edge_contacts", "wall_time", "error")
+                  "max_cp_error", "cp_target_p95", "cp_target_scheduled_p95", "ss_zmp_mean", "ss_zmp_p95",
+                  "ss_zmp_feasible_p95", "zmp_saturated_share", "edge_contacts", "wall_time", "error")
 TIMING_COLUMNS = ("wall_time",)
 _SEGMENT = re.compile(r"[A-Za-z_][A-Za-z0-9_-]*|[0-9]+")
 
@@ -351,11 +352,16 @@ def run_one(task: dict) -> dict:
 
 def summary_columns(s: dict) -> dict:
     """The results.csv columns taken from a summary.json (full-body-only entries are None on the point mass)."""
-    ss = (s.get("zmp_tracking") or {}).get("single_support") or {}
+    tracking = s.get("zmp_tracking") or {}
+    ss = tracking.get("single_support") or {}
     return {"completed": s["completed"], "fell": s["fell"], "fall_reason": s["fall_reason"],
             "steps_landed": s["steps_landed"], "steps_planned": s["steps_planned"],
-            "max_cp_error": s["max_cp_error"], "ss_zmp_mean": ss.get("mean"), "ss_zmp_p95": ss.get("p95"),
-            "edge_contacts": s.get("edge_contacts")}
+            "max_cp_error": s["max_cp_error"],
+            "cp_target_p95": (s.get("cp_target_error") or {}).get("p95"),
+            "cp_target_scheduled_p95": (s.get("cp_target_error_scheduled") or {}).get("p95"),
+            "ss_zmp_mean": ss.get("mean"), "ss_zmp_p95": ss.get("p95"),
+            "ss_zmp_feasible_p95": (tracking.get("single_support_feasible") or {}).get("p95"),
+            "zmp_saturated_share": s.get("zmp_saturated_share"), "edge_contacts": s.get("edge_contacts")}
 
 
 def _lost_row(seed: int, e: BaseException) -> dict:

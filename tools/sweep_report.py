@@ -87,6 +87,26 @@ def _mean_mm(rows: list[dict], column: str) -> str:
     return f"{np.mean(v) * 1e3:.1f}" if v else "-"
 
 
+TRACKING = (("cp_target_p95", "capture point at touchdown, distance from the law's target, p95 [mm]", 1e3),
+            ("cp_target_scheduled_p95", "the same at the law's horizon end, p95 [mm]", 1e3),
+            ("ss_zmp_p95", "single-support |desired ZMP - measured COP|, p95 [mm]", 1e3),
+            ("ss_zmp_feasible_p95", "the same over the ticks the desired ZMP is in the support, p95 [mm]", 1e3),
+            ("zmp_saturated_share", "share of ticks the desired ZMP saturates [%]", 1e2))
+
+
+def _tracking_table(rows: list[dict]) -> list[str]:
+    """report.md's per-run tracking figures over the completed runs: median and largest of each (full body)."""
+    lines = []
+    for column, label, scale in TRACKING:
+        v = [r[column] * scale for r in rows if r.get(column) is not None]
+        if v:
+            lines.append(f"| {label} | {len(v)} | {np.median(v):.1f} | {max(v):.1f} |")
+    if not lines:
+        return []
+    return ["## Tracking over the completed runs", "", "Each run's figure from its summary.json; over the runs: "
+            "median and largest.", "", "| figure | runs | median | largest |", "|---|---|---|---|", *lines, ""]
+
+
 def _success_figure(sweep, rows, path: Path) -> None:
     import matplotlib
 
@@ -177,6 +197,7 @@ def write_report(out: Path, sweep, records: dict[str, dict], meta: dict) -> None
     lines += ["Success: exit 0 (plan completed, at rest, standing); 95% Wilson score intervals. The error columns "
               "are means over the runs of that value, fallen ones included (single-support |desired ZMP - "
               "measured COP| on the full body; the capture point's largest miss at a landing).", ""]
+    lines += _tracking_table([r["row"] for r in rows if r["row"]["exit"] == 0])
     for i, axis in enumerate(sweep.axes):
         lines += [f"## {axis.key}", "",
                   "| value | runs | completed | rate | 95% interval | SS ZMP error, mean [mm] | max CP error [mm] |",
