@@ -155,7 +155,7 @@ def test_shipped_sweeps_are_valid():
                       "g1_random_family": 100, "talos_random_push": 96, "g1_random_push": 96,
                       "talos_random_push_dcm": 96, "g1_random_push_dcm": 96, "talos_double_support_impulse": 24,
                       "g1_double_support_impulse": 24, "talos_double_support_impulse_baselines": 48,
-                      "g1_double_support_impulse_baselines": 48, "g1_mismatch": 30, "g1_lateral_impulse_large": 48,
+                      "g1_double_support_impulse_baselines": 48, "g1_mismatch": 30, "g1_lateral_impulse_large": 72,
                       "g1_sagittal_impulse_large": 48, "talos_lateral_impulse_large": 48,
                       "talos_sagittal_impulse_large": 48, "talos_random_terrain_limits": 100,
                       "g1_random_terrain_limits": 100, "talos_random_climbs": 100, "g1_random_climbs": 100,
