@@ -19,7 +19,8 @@ II-C, III), in the manner of lipm_walking_controller's states.
 A step lands at T, counted in ticks; a duration extension (sec. II-C) moves T later, a landing-point
 modification moves the landing point (with `shift_plan_with_landing`, the later steps with it), and step timing
 (`shorten_steps`) moves T earlier when that point would be beyond the leg's reach, or when the capture point has
-left the pivot sole outward and only a second step, the pivot foot's, can catch it. The law's support polygons
+left the pivot sole outward and only a second step, the pivot foot's, can catch it; never sooner than the swing
+foot gets to its landing at `max_swing_speed`. The law's support polygons
 are the soles shrunk by `zmp_margin`, and its capture-point aim is drawn toward the pivot so that the target is
 reached `transfer_time` after touchdown. Plant-agnostic: it reads an `Estimate` and returns a `Command` each tick;
 it never integrates the plant.
@@ -441,7 +442,8 @@ class Walker:
             modify = False  # a double support that waits for the law brings a capture point inside it back
         if outside > 0.0 and self.planner.extends:
             zmp, com_acc, region, outside = self._extend(k, ctx, zmp, com_acc, region, outside,
-                                                         float(est.yaw_world_foot[pivot]), modify)
+                                                         float(est.yaw_world_foot[pivot]), modify,
+                                                         est.p_world_foot[step.side])
         self.max_zmp_outside_support = max(self.max_zmp_outside_support, outside)
         if outside > 0.0:
             self.saturated_ticks += 1
@@ -502,9 +504,11 @@ class Walker:
         rel = rot.T @ np.array([nx - x, ny - y])  # forward / lateral in the walk's direction
         return np.array([x, y]) + rot @ np.array([rel[0] / (growth - 1.0), rel[1] / (growth + 1.0)])
 
-    def _extend(self, k, ctx, zmp, com_acc, region, outside, yaw_pivot: float, modify: bool = True):
+    def _extend(self, k, ctx, zmp, com_acc, region, outside, yaw_pivot: float, modify: bool,
+                p_swing: np.ndarray):
         """Sec. II-C: lengthen the remaining time until the desired ZMP lies inside the region (else, with
-        `modify`, modify the landing; yaw_pivot [rad]: the pivot foot's heading)."""
+        `modify`, modify the landing; yaw_pivot [rad]: the pivot foot's heading; p_swing [m]: the swinging
+        foot, measured)."""
         p = self.params
         T = ctx.remaining_ticks * p.dt
         max_ext = p.max_extension - (self._landing_tick - self._step_start_tick) * p.dt + p.step_duration
@@ -517,7 +521,7 @@ class Walker:
                 self.record_event(k, EventKind.EXTENSION_FAILED, outside=outside)
                 self._extension_failed_reported = True
             if modify and self._may_modify(ctx, outside):
-                return self._modify_landing(k, ctx, zmp, com_acc, region, outside, yaw_pivot)
+                return self._modify_landing(k, ctx, zmp, com_acc, region, outside, yaw_pivot, p_swing)
             return zmp, com_acc, region, outside
         ticks = max(int(math.ceil(T_new / p.dt - 1e-9)), ctx.remaining_ticks)
         self._landing_tick = k + ticks + self._lead_ticks
@@ -539,7 +543,7 @@ class Walker:
         return (p.modify_landing and outside > p.modify_landing_deadband
                 and (ctx.remaining_ticks * p.dt >= p.modify_landing_min_time or self._landing_rate_limited))
 
-    def _modify_landing(self, k, ctx, zmp, com_acc, region, outside, yaw_pivot: float):
+    def _modify_landing(self, k, ctx, zmp, com_acc, region, outside, yaw_pivot: float, p_swing: np.ndarray):
         """Move the landing point so that the law's ZMP becomes the support point nearest its demand."""
         p = self.params
         step = self.current_step
@@ -555,7 +559,7 @@ class Walker:
         if not (math.isfinite(float(target[0])) and math.isfinite(float(target[1]))):
             return zmp, com_acc, region, outside  # e^(zeta dt N) overflows as the COM drops onto the sole: no aim
         if p.shorten_steps and self.phase is Phase.SINGLE_SUPPORT:  # before lift-off the DS keeps the swing time
-            target = self._shorten_step(k, ctx, step, aim, target, yaw_pivot)
+            target = self._shorten_step(k, ctx, step, aim, target, yaw_pivot, p_swing)
         old = np.asarray(step.p_world, dtype=float)[:2]
         if math.isfinite(p.modify_landing_rate):
             move = target - old
@@ -607,14 +611,15 @@ class Walker:
         return self._landing_for_cp_target(step, self._target_for_aim(cp_aim, ctx.zeta, ctx.p_pivot), ctx.zeta)
 
     def _shorten_step(self, k: int, ctx, step: Footstep, aim: np.ndarray, target: np.ndarray,
-                      yaw_pivot: float) -> np.ndarray:
+                      yaw_pivot: float, p_swing: np.ndarray) -> np.ndarray:
         """Step timing: if the landing `target` [m] that puts the law's ZMP on `aim` lies beyond the leg's reach
         (max_step_length from the pivot), land at the latest tick whose such landing is within it (bisection: the
         demand grows with the time left, as the capture point diverges), or after modify_landing_min_time if
         none is. Shortens the step (ctx and the walker's landing tick); returns the landing for the new time.
         A demand across the pivot foot is left to the clamp while the capture point is over the pivot sole: the law
         needs the time, to bring it back with the ZMP on the sole edge. Once it has left the sole no time does, and
-        the step lands after modify_landing_min_time (`_beyond_one_step`)."""
+        the step lands after modify_landing_min_time (`_beyond_one_step`). Either way no sooner than the swing
+        foot, measured at p_swing [m], can get to its landing (`_swing_reach_ticks`)."""
         p = self.params
 
         def beyond_reach(point: np.ndarray) -> bool:
@@ -635,13 +640,34 @@ class Walker:
                     hi = mid
                 else:
                     lo = mid
-        new_ticks = lo
+        new_ticks = self._swing_reach_ticks(ctx, step, aim, lo, ticks, yaw_pivot, p_swing)
         self.record_event(k, EventKind.STEP_SHORTENED, old_remaining=ticks * p.dt, new_remaining=new_ticks * p.dt,
                           two_step=two_step)
         self._note_retimed(k)
         ctx.remaining_ticks = new_ticks
         self._landing_tick = k + new_ticks + self._lead_ticks
         return self._landing_for_zmp(step, ctx, new_ticks, aim)
+
+    def _swing_reach_ticks(self, ctx, step: Footstep, aim: np.ndarray, n: int, ticks: int, yaw_pivot: float,
+                           p_swing: np.ndarray) -> int:
+        """The time [ticks] for a shortened step, at least n and at most ticks: the first count from n on at which
+        the swing foot (at p_swing [m]) gets to the landing (within the leg's reach) at max_swing_speed, over its
+        horizontal distance and its height above the landing. The landing moves with the time left, so the count
+        is iterated (at most 8 times). Shortened to the reach alone, a swing slowed by the extensions before was
+        put down 0.2-0.3 m short of its point, where it catches nothing."""
+        p = self.params
+        if math.isinf(p.max_swing_speed):
+            return n
+        for _ in range(8):
+            point = landing.reachable_landing(self._landing_for_zmp(step, ctx, n, aim), ctx.p_pivot, step.side,
+                                              p.sole, p.max_step_length, yaw_pivot=yaw_pivot)
+            distance = math.hypot(float(point[0] - p_swing[0]), float(point[1] - p_swing[1])) \
+                + abs(float(p_swing[2] - step.p_world[2]))
+            need = min(int(math.ceil(distance / (p.max_swing_speed * p.dt))), ticks)
+            if not need > n:
+                break
+            n = need
+        return n
 
     def _beyond_one_step(self, ctx, step: Footstep, target: np.ndarray, yaw_pivot: float) -> bool:
         """The capture point has left the pivot's sole across its outer edge (the side away from the swing foot's,

@@ -73,7 +73,8 @@ class GaitSettings:
     modify_landing_tread_margin: float = 0.0  # [m] a modified sole stays this far inside its tread's edges
     shift_plan_with_landing: bool = False  # the steps after a modified landing move with it (stance width kept)
     zmp_margin: float = 0.0  # [m] the law's support polygons are the soles shrunk by this on every side
-    shorten_steps: bool = False  # land sooner when the modified landing is out of reach (step timing)
+    shorten_steps: bool = False  # land sooner when the modified landing is out of reach (step timing); never
+    # sooner than the swing foot gets there at max_swing_speed
     cp_offset: bool = False  # aim the law at the periodic-gait capture point toward the next step
     transfer_time: float = 0.0  # [s] the law's target is reached this long after touchdown (load transfer)
     com_filter_rate: float = 0.0  # [1/s] complementary filter of the measured COM (controller.estimator); 0: off

@@ -26,6 +26,8 @@ PROFILE = RobotProfile(
     # between the feet; at 0 mm the touchdown comes late (models/README.md).
     # shift_plan_with_landing: after a catch step the next steps keep their stride and stance width instead of
     # stepping back across the push (backward 40 N s held at 3 of 4 onsets, 1 before).
+    # saturated_lift_off 10 ms: a catch step that lands short of its point (a push too large for one step) is
+    # followed at once by the stance foot's own step (backward 67.5 N s held at 3 of 4 onsets, 0 before).
     # swing_approach_factor 25: the last 3 cm of a level swing crossed 25x slower, the foot lands at 0.1-0.2 m/s; at
     # 3x a fast step's touchdown (0.5 m/s, 2.4 kN) lifted the robot off its stance foot. Over an edge 3x: at 25x the
     # towed foot, hurried over the top, struck the edges (24 of 94 random walkways fell) (models/README.md).
@@ -40,7 +42,8 @@ PROFILE = RobotProfile(
                       swing_approach_height=0.03, swing_approach_factor=25.0, swing_approach_factor_over_edges=3.0,
                       modify_landing=True, modify_landing_deadband=0.01, modify_landing_min_time=0.1, modify_landing_rate=5.0,
                       modify_landing_tread_margin=0.02, shorten_steps=True, swing_tow_clearance=True,
-                      shift_plan_with_landing=True, max_swing_speed=1.2, transfer_time=0.02),
+                      shift_plan_with_landing=True, max_swing_speed=1.2, transfer_time=0.02,
+                      saturated_lift_off=0.01),
     urdf="talos_data/robots/talos_reduced_box.urdf",
     base_link="base_link",
     ankle_links=("leg_left_6_link", "leg_right_6_link"),

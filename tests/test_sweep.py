@@ -158,7 +158,7 @@ def test_shipped_sweeps_are_valid():
                       "g1_double_support_impulse_baselines": 48, "g1_mismatch": 30, "g1_lateral_impulse_large": 72,
                       "g1_sagittal_impulse_large": 48, "talos_lateral_impulse_large": 48,
                       "talos_sagittal_impulse_large": 48, "talos_impulse_ratio": 56,
-                      "g1_impulse_ratio": 56, "talos_random_terrain_limits": 100,
+                      "g1_impulse_ratio": 56, "talos_impulse_preview_large": 32, "talos_random_terrain_limits": 100,
                       "g1_random_terrain_limits": 100, "talos_random_climbs": 100, "g1_random_climbs": 100,
                       "talos_stair_limits": 12, "g1_stair_limits": 15, **impulses}
 

@@ -503,6 +503,30 @@ def test_a_double_support_keeps_its_landing_while_both_soles_hold_the_capture_po
     assert moved.data["new"][0] < -0.5
 
 
+def test_a_shortened_step_leaves_the_swing_foot_the_time_to_get_to_its_landing(calm, tmp_path, monkeypatch):
+    """The two-step catch below with max_swing_speed 2 m/s: the step is shortened not to one tick but to the time
+    the swing foot needs to get to its landing at that speed, over its distance and its height (measured 0.058 s
+    for 0.114 m), and lands then. The point mass sets its foot down on the landing point wherever the swing foot
+    is, so here the floor only costs time; a real foot put down early lands where it is."""
+    speed = 2.0
+    _with_params(monkeypatch, max_step_length=0.3, shorten_steps=True, saturated_lift_off=0.01,
+                 max_swing_speed=speed)
+    r = run_scenario(_scenario(tmp_path, 0.8, STEPS, [_push(_centred_push_tick(calm, 2), calm.trace.dt, 25.0)]))
+    assert r.completed
+    dt = r.trace.dt
+    first = next(e for e in r.walker.events if e.kind is EventKind.STEP_SHORTENED and e.data["two_step"])
+    landing = r.walker.landings[1]
+    foot = r.trace.foot(landing.foot)[first.tick]
+    distance = math.hypot(*(landing.planned[:2] - foot[:2])) + abs(float(foot[2] - landing.planned[2]))
+    assert first.data["new_remaining"] == pytest.approx(distance / speed, abs=2 * dt)  # 0.058 s against 0.057
+    assert first.data["new_remaining"] > 50 * dt
+    assert abs(landing.tick - first.tick - first.data["new_remaining"] / dt) <= 1
+    monkeypatch.setattr(Walker, "_swing_reach_ticks", lambda self, ctx, step, aim, n, *args: n)
+    unbounded = run_scenario(_scenario(tmp_path, 0.8, STEPS, [_push(_centred_push_tick(calm, 2), dt, 25.0)]))
+    first = next(e for e in unbounded.walker.events if e.kind is EventKind.STEP_SHORTENED and e.data["two_step"])
+    assert first.data["new_remaining"] == pytest.approx(dt)  # modify_landing_min_time 0: one tick
+
+
 def test_a_push_that_takes_the_capture_point_past_the_pivot_sole_is_caught_in_two_steps(calm, tmp_path,
                                                                                          monkeypatch):
     """25 N for 0.1 s toward the stance side at mid single support of step 2: the capture point leaves the pivot
