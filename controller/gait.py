@@ -654,7 +654,7 @@ class Walker:
         the swing foot (at p_swing [m]) gets to the landing (within the leg's reach) at max_swing_speed, over its
         horizontal distance and its height above the landing. The landing moves with the time left, so the count
         is iterated (at most 8 times). Shortened to the reach alone, a swing slowed by the extensions before was
-        put down 0.2-0.3 m short of its point, where it catches nothing."""
+        put down 0.18-0.33 m short of its point (TALOS), where it catches nothing."""
         p = self.params
         if math.isinf(p.max_swing_speed):
             return n
