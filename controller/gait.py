@@ -582,7 +582,6 @@ class Walker:
         self.record_event(k, EventKind.LANDING_MODIFIED, foot=step.side.value, old=step.p_world.tolist(),
                           new=new.p_world.tolist())
         self._note_retimed(k)
-        self._extension_failed_reported = False  # a later failure in this step is news again
         if self.tractor is not None:  # re-aim the swing at the new landing point
             self._retarget_swing = True
         ctx.p_landing = self._aim(new, ctx.zeta, ctx.p_pivot)
@@ -641,8 +640,9 @@ class Walker:
                 else:
                     lo = mid
         new_ticks = self._swing_reach_ticks(ctx, step, aim, lo, ticks, yaw_pivot, p_swing)
-        self.record_event(k, EventKind.STEP_SHORTENED, old_remaining=ticks * p.dt, new_remaining=new_ticks * p.dt,
-                          two_step=two_step)
+        if new_ticks < ticks:  # held at its time by the swing's floor, the step is not news every tick
+            self.record_event(k, EventKind.STEP_SHORTENED, old_remaining=ticks * p.dt,
+                              new_remaining=new_ticks * p.dt, two_step=two_step)
         self._note_retimed(k)
         ctx.remaining_ticks = new_ticks
         self._landing_tick = k + new_ticks + self._lead_ticks

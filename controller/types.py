@@ -99,7 +99,7 @@ class EventKind(enum.Enum):
     DOUBLE_SUPPORT_HELD = "double_support_held"  # outside [m]: the double support holds the capture point
     LANDING = "landing"  # foot, error, cp_error, extended
     EXTENSION = "extension"  # old_remaining, new_remaining, outside
-    EXTENSION_FAILED = "extension_failed"  # outside
+    EXTENSION_FAILED = "extension_failed"  # outside (the first failure of a step only)
     LANDING_MODIFIED = "landing_modified"  # foot, old, new
     STEP_SHORTENED = "step_shortened"  # old_remaining, new_remaining, two_step (the landing was out of reach)
     EDGE_CONTACT = "edge_contact"  # geoms

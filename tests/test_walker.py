@@ -521,6 +521,12 @@ def test_a_shortened_step_leaves_the_swing_foot_the_time_to_get_to_its_landing(c
     assert first.data["new_remaining"] == pytest.approx(distance / speed, abs=2 * dt)  # 0.058 s against 0.057
     assert first.data["new_remaining"] > 50 * dt
     assert abs(landing.tick - first.tick - first.data["new_remaining"] / dt) <= 1
+    # held at its time by the floor, the step is no news: the log has real shortenings and one failure a step
+    shortened = [e for e in r.walker.events if e.kind is EventKind.STEP_SHORTENED]
+    assert all(e.data["new_remaining"] < e.data["old_remaining"] for e in shortened)
+    failed = [e.tick for e in r.walker.events if e.kind is EventKind.EXTENSION_FAILED]
+    bounds = [0] + [l.tick for l in r.walker.landings]
+    assert failed and all(sum(a <= t < b for t in failed) <= 1 for a, b in zip(bounds, bounds[1:]))
     monkeypatch.setattr(Walker, "_swing_reach_ticks", lambda self, ctx, step, aim, n, *args: n)
     unbounded = run_scenario(_scenario(tmp_path, 0.8, STEPS, [_push(_centred_push_tick(calm, 2), dt, 25.0)]))
     first = next(e for e in unbounded.walker.events if e.kind is EventKind.STEP_SHORTENED and e.data["two_step"])

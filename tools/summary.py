@@ -77,7 +77,7 @@ def summarise(r: RunResult) -> dict:
         "extensions": w.extension_count,
         "zmp_saturated_share": round(w.saturated_ticks / tr.n, 6) if tr.n else None,
         "landing_modifications": sum(e.kind is EventKind.LANDING_MODIFIED for e in w.events),
-        "extension_failures": sum(e.kind is EventKind.EXTENSION_FAILED for e in w.events),
+        "extension_failures": sum(e.kind is EventKind.EXTENSION_FAILED for e in w.events),  # steps: one event each
         "zmp_actual_vs_desired": {"mean": float(f"{zmp_err.mean():.3e}") if len(zmp_err) else None,
                                   "max": float(f"{zmp_err.max():.3e}") if len(zmp_err) else None},
         "events": events,
