@@ -265,7 +265,7 @@ class WbcParams:
     trunk_weight: float = 1.0
     posture_weight: float = 1e-3
     zmp_compensation_time: float = 0.01  # [s] 0: no multibody ZMP compensation
-    zmp_compensation_hold: float = 0.03  # [s] eps is reset and held at 0 this long after a touchdown or lift-off
+    zmp_compensation_hold: float = 0.03  # [s] eps is held this long after a touchdown (at 0 with the reset)
     zmp_compensation_max: float = 0.1  # [m] bound of each component of eps
     zmp_compensation_reset: bool = True  # eps restarts from 0 at a touchdown or lift-off
     acceleration_filter_time: float = 0.005  # [s] low-pass of the finite-difference ddq

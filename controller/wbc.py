@@ -240,7 +240,9 @@ class WholeBodyController:
                                             p.swing_orientation_weight)
         self.swing = swing
         self._set_gains()
-        self._hold_ticks = int(round(self.params.zmp_compensation_hold / self.dt))
+        # held after a touchdown only: the impact and the landed foot's IK snap move both the reference's COP and
+        # the measured one for a few tens of ms; after a lift-off the swing leg's share starts at once
+        self._hold_ticks = int(round(self.params.zmp_compensation_hold / self.dt)) if swing is None else 0
         if self.params.zmp_compensation_reset:
             self.eps[:] = 0.0  # the swing leg's share of the multibody ZMP ends (or starts) here
 

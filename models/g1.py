@@ -71,8 +71,11 @@ PROFILE = RobotProfile(
     # com_reference_measured, zmp_reference_max_outside 2 cm: after a push the reference COM neither runs off on
     # its own pendulum nor follows a saturated demand off the soles (with saturated_lift_off: 50 of 64 push cells
     # against 43).
+    # zmp_compensation_hold 60 ms (TALOS 30): eps waits out a touchdown's transient; 15 / 30 / 60 / 100 ms: random
+    # family walks over 20 mm SS 20 / 6 / 4 / 5 of 100, against 14 held after lift-offs too (models/README.md).
     wbc=WbcParams(fixed_joints=r"_(shoulder|elbow|wrist)_", ankle_joints=r"^{side}_ankle_",
-                  zmp_compensation_measured=1.0, zmp_compensation_time=0.005, com_height_lead_up=1.0,
+                  zmp_compensation_measured=1.0, zmp_compensation_time=0.005, zmp_compensation_hold=0.06,
+                  com_height_lead_up=1.0,
                   com_height_lead_down=True,
                   com_reference_measured=True,
                   zmp_reference_max_outside=0.02,

@@ -73,7 +73,7 @@ PROFILE = RobotProfile(
     # swung between the feet and the robot did not come to rest; at 2e-4 talos_flat's double supports did
     # (models/README.md).
     wbc=WbcParams(fixed_joints=r"^(arm|gripper|head)_", ankle_joints=r"^leg_{side}_[56]_joint",
-                  zmp_compensation_hold=0.0, zmp_compensation_reset=False, com_height_lead_down=True,
+                  com_height_lead_down=True,
                   com_height_lead_up=1.0, com_height_max_acceleration=2.0, zmp_compensation_measured=0.5,
                   zmp_compensation_time=0.004, zmp_compensation_bias_time=0.010,
                   cop_feedback_gain=0.5, force_difference_gain=5e-5),

@@ -167,12 +167,13 @@ def test_full_body_ten_step_walk_with_dcm(name, ss_mean, scenarios_dir):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("planner,force,survives", [("dcm", 180.0, True), ("dcm", 185.0, False),
+@pytest.mark.parametrize("planner,force,survives", [("dcm", 175.0, True), ("dcm", 180.0, False),
                                                     ("foot_guided", 300.0, True), ("foot_guided", 310.0, False)])
 def test_talos_lateral_push_dcm_vs_foot_guided(planner, force, survives, tmp_path, scenarios_dir):
     """0.1 s on the base at mid single support (t = 1.75 s), toward the pivot's outside: DCM tracking survives
-    180 N and falls at 185, 210 N; the foot-guided law (landing-point modification) survives 300 N and falls at
-    310, 320, 330, 380 N (measured, both with the stabilizer: 1.67x). Before the stabilizer DCM 175 / 180 N and the
+    150-175 N and falls at 180, 190, 210 N; the foot-guided law (landing-point modification) survives 300 N and
+    falls at 310 N (measured with the ZMP compensation's touchdown-only hold: 1.71x). With the stabilizer before
+    that hold DCM 180 / 185 N and the law 300 / 310 N, falling at 320, 330, 380 N too. Before the stabilizer DCM 175 / 180 N and the
     law 285 N, falling at 290 N, surviving 295 N and falling from 300 N; before TALOS's 4 ms multibody ZMP
     compensation 170 / 290 N, before the gentle touchdowns 160 / 270 N, with the 5 mm
     touchdown depth 165 / 265 N, with the compensation on the reference's own COP 110 / 185 N."""

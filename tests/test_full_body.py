@@ -291,12 +291,12 @@ def test_talos_walks_fast_steps(tmp_path, step_length, goal):
 def test_talos_follows_the_swing_legs_share_of_the_zmp_and_bears_a_late_estimate_and_a_push(tmp_path, monkeypatch):
     """The multibody ZMP compensation's target is half the measured COP, half the reference's own, and the other
     half of the measured COP comes in through a 10 ms bias (TALOS's profile, 4 ms filter). On 0.25 m steps at T
-    0.7 s it follows the COP that the towed foot moves in mid-swing within the issue's 20 mm p95 (measured 13.7
-    mm). On a walk whose estimate and COP come 3 ticks late the single-support p95 is 14.1 mm; from the measured
-    COP alone (the profile before) the filter passed on all the delay: 23.5 mm. A lateral push of 30 N s toward
-    the stance side late in the step is borne; without the bias the reference's COP, which does not see the
-    push, holds half the target and the walk falls. With the stabilizer the compensation on the measured COP alone
-    bears the delay too (13.9 mm): the 23.5 mm is checked without it."""
+    0.7 s it follows the COP that the towed foot moves in mid-swing within the issue's 20 mm p95 (measured 10.8
+    mm; 13.7 before the touchdown-only hold). On a walk whose estimate and COP come 3 ticks late the single-support
+    p95 is 9.5 mm (14.1); from the measured COP alone without the stabilizer the filter passes on all the delay:
+    18.4 mm (23.5). A lateral push of 30 N s toward the stance side late in the step is borne. Before the
+    touchdown-only hold it fell without the bias (the reference's COP, which does not see the push, held half the
+    target); since, it is borne without the bias too, and the late walk is 10.2 mm without it."""
     import tomllib
 
     from conftest import SCENARIOS
@@ -315,17 +315,15 @@ def test_talos_follows_the_swing_legs_share_of_the_zmp_and_bears_a_late_estimate
             return tomllib.load(f)
 
     fast = {"name": "fast", "robot": "talos", "walk": {"step_duration": 0.7, "step_length": 0.25, "goal": [2.0, 0.0]}}
-    assert ss_p95(fast) < 0.016
+    assert ss_p95(fast) < 0.013
     late = base("talos_flat_mismatch.toml")  # the nominal model, a noisy estimate
     late["disturbances"][1]["ticks"] = 3  # the estimate and the measured COP 3 ticks late
-    assert ss_p95(late) < 0.016
+    assert ss_p95(late) < 0.012
     pushed = base("talos_flat_impulse.toml")
     pushed["disturbances"][0].update(impulse=[0.0, 30.0, 0.0], start=2.15)  # to the left, the right foot swinging
     assert walk(pushed)["completed"]
-    _with_profile(monkeypatch, "talos", wbc={"zmp_compensation_bias_time": 0.0})
-    assert not walk(pushed)["completed"]
     _with_profile(monkeypatch, "talos", wbc={"zmp_compensation_measured": 1.0, **NO_STABILIZER})
-    assert ss_p95(late) > 0.020
+    assert ss_p95(late) > 0.016
 
 
 @pytest.mark.slow
@@ -404,6 +402,37 @@ def test_the_robots_switch_contacts_without_kicking_their_joints(scenarios_dir, 
     wbc = result.plant.wbc
     (side, anchor), = wbc._anchor.items()  # the foot that landed, standing since
     np.testing.assert_allclose(wbc.foot_target[side], anchor, atol=2e-5)
+
+
+def test_the_zmp_compensation_waits_out_a_touchdown_and_not_a_lift_off(scenarios_dir, monkeypatch):
+    """`zmp_compensation_hold` (both profiles, 30 ms): eps restarts from 0 at every contact switch and stays there
+    for the hold after a touchdown, whose impact and IK snap move the reference's COP and the measured one for a
+    few tens of ms (TALOS's eps ran into its 0.1 m bound there on fast steps); after a lift-off it follows the
+    swing leg's share from the next tick."""
+    from controller.types import Phase
+    from tools.plants.full_body import FullBodyPlant
+
+    eps = []
+    write = FullBodyPlant.write
+
+    def logged_write(self, k, command, est):
+        write(self, k, command, est)
+        eps.append(self._targets.eps.copy())
+
+    monkeypatch.setattr(FullBodyPlant, "write", logged_write)
+    result = run_scenario(load(scenarios_dir / "talos_flat.toml"), duration=1.8)
+    eps, phase = np.array(eps), result.trace["phase"][:, 0]
+    hold = round(result.plant.wbc.params.zmp_compensation_hold / result.trace.dt)
+    ss = Phase.SINGLE_SUPPORT.index
+    lift_offs = np.flatnonzero((phase[1:] == ss) & (phase[:-1] != ss)) + 1
+    touchdowns = np.flatnonzero((phase[1:] != ss) & (phase[:-1] == ss)) + 1
+    assert hold == 30 and len(lift_offs) == 2 and len(touchdowns) == 1
+    for k in touchdowns:
+        assert np.abs(eps[k - 1]).max() > 1e-3  # it was acting in the swing
+        np.testing.assert_array_equal(eps[k:k + hold], 0.0)
+        assert np.abs(eps[k + hold]).max() > 0.0
+    for k in lift_offs[1:]:  # the first lifts off from standing
+        assert np.abs(eps[k]).max() > 0.0, k
 
 
 def test_a_negative_anchor_time_is_refused():
@@ -538,7 +567,7 @@ def test_talos_walks_on_after_catching_40_n_s_backward(start, scenarios_dir, tmp
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("robot,onsets,bounds", [("talos", (1.25, 1.55, 1.85, 2.15), (27.5, 27.2, 33.3, 51.7)),
+@pytest.mark.parametrize("robot,onsets,bounds", [("talos", (1.25, 1.55, 1.85, 2.15), (25.8, 26.6, 33.1, 51.8)),
                                                  ("g1", (1.45, 1.65, 1.85, 2.05), (None, 8.1, 11.0, 18.2))])
 def test_the_one_step_push_limits_of_the_sweeps_base_walks(scenarios_dir, robot, onsets, bounds):
     """The limits the README holds against the push sweeps' maps (`footguided push-limits`): both robots
@@ -547,7 +576,9 @@ def test_the_one_step_push_limits_of_the_sweeps_base_walks(scenarios_dir, robot,
     in double support, where either foot may step. With the stabilizer the base walks' capture points end 0.1-0.8
     mm further from the outer edges (TALOS 27.2 / 27.0 N s at the first two onsets before, the G1 8.0 / 10.8 /
     17.9); with the touchdown lead learnt from the first step the later onsets' steps are timed otherwise (TALOS
-    33.2 / 51.5 N s at the last two before, the G1 18.0 at its last)."""
+    33.2 / 51.5 N s at the last two before, the G1 18.0 at its last); with the ZMP compensation's touchdown-only hold
+    TALOS's capture point at the first two onsets is 4.6 / 1.8 mm nearer the outer edge (27.5 / 27.2 / 33.3 / 51.7
+    N s before; the G1's the same)."""
     from tools.loop import run_scenario
     from tools.push_limits import limits
     from tools.scenario import load
@@ -640,9 +671,10 @@ def test_the_g1_lifts_off_when_its_capture_point_runs_toward_the_new_pivot(scena
 def test_the_stabilizer_keeps_the_lift_off_cop_on_talos_fast_steps(monkeypatch, tmp_path):
     """TALOS at the family's fastest corner (goal 2 m ahead, 0.30 m steps, T 0.6 s). Without the stabilizer the
     new stance foot's COP sat on its outer edge through each double support, the leaving foot still carrying
-    100-400 N, and swung across the sole at the lift-off. Measured with it: SS ZMP p95 23.7 mm, CP at touchdown
-    p95 13.7 mm, DS p95 91.4 mm; without (`cop_feedback_gain` and `force_difference_gain` 0): 46.4, 14.2 and
-    127.5 mm."""
+    100-400 N, and swung across the sole at the lift-off. Measured with it: SS ZMP p95 27.2 mm, CP at touchdown
+    p95 9.2 mm, DS p95 94.0 mm; without (`cop_feedback_gain` and `force_difference_gain` 0): 36.3, 8.7 and 120.8
+    mm. Before the ZMP compensation's touchdown-only hold: 23.7, 13.7 and 91.4 mm with it, 46.4, 14.2 and 127.5
+    mm without."""
     from tools.summary import summarise
 
     def walk():
@@ -653,7 +685,7 @@ def test_the_stabilizer_keeps_the_lift_off_cop_on_talos_fast_steps(monkeypatch, 
         return z["single_support"]["p95"], z["double_support"]["p95"], s["cp_target_error"]["p95"]
 
     ss, ds, cp = walk()
-    assert ss < 0.026 and ds < 0.100 and cp < 0.015, (ss, ds, cp)
+    assert ss < 0.029 and ds < 0.100 and cp < 0.011, (ss, ds, cp)
     _with_profile(monkeypatch, "talos", wbc=NO_STABILIZER)
     ss, ds, cp = walk()
-    assert ss > 0.042 and ds > 0.115, (ss, ds, cp)
+    assert ss > 0.033 and ds > 0.112, (ss, ds, cp)
