@@ -71,7 +71,8 @@ PROFILE = RobotProfile(
     # The stabilizer (controller.stabilizer): COP feedback at half the error, foot force difference control at
     # 5e-5 m/(N s): at 1e-4 the loads of a long double support (feet together at the end of a turning walk)
     # swung between the feet and the robot did not come to rest; at 2e-4 talos_flat's double supports did
-    # (models/README.md).
+    # (models/README.md). The compensation's eps restarts at each contact switch and waits out 30 ms after a
+    # touchdown (the defaults): kept through the short double supports of T 0.6 s walks, it ran into its bound.
     wbc=WbcParams(fixed_joints=r"^(arm|gripper|head)_", ankle_joints=r"^leg_{side}_[56]_joint",
                   com_height_lead_down=True,
                   com_height_lead_up=1.0, com_height_max_acceleration=2.0, zmp_compensation_measured=0.5,
