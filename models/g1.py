@@ -75,8 +75,7 @@ PROFILE = RobotProfile(
     # family walks over 20 mm SS 20 / 6 / 4 / 5 of 100, against 14 held after lift-offs too (models/README.md).
     wbc=WbcParams(fixed_joints=r"_(shoulder|elbow|wrist)_", ankle_joints=r"^{side}_ankle_",
                   zmp_compensation_measured=1.0, zmp_compensation_time=0.005, zmp_compensation_hold=0.06,
-                  com_height_lead_up=1.0,
-                  com_height_lead_down=True,
+                  com_height_lead_up=1.0, com_height_lead_down=True,
                   com_reference_measured=True,
                   zmp_reference_max_outside=0.02,
                   cop_feedback_gain=0.5, force_difference_gain=1e-4),

@@ -173,10 +173,10 @@ def test_talos_lateral_push_dcm_vs_foot_guided(planner, force, survives, tmp_pat
     """0.1 s on the base at mid single support (t = 1.75 s), toward the pivot's outside: DCM tracking survives
     150-175 N and falls at 180, 190, 210 N; the foot-guided law (landing-point modification) survives 300 N and
     falls at 310 N (measured with the ZMP compensation's touchdown-only hold: 1.71x). With the stabilizer before
-    that hold DCM 180 / 185 N and the law 300 / 310 N, falling at 320, 330, 380 N too. Before the stabilizer DCM 175 / 180 N and the
-    law 285 N, falling at 290 N, surviving 295 N and falling from 300 N; before TALOS's 4 ms multibody ZMP
-    compensation 170 / 290 N, before the gentle touchdowns 160 / 270 N, with the 5 mm
-    touchdown depth 165 / 265 N, with the compensation on the reference's own COP 110 / 185 N."""
+    that hold DCM 180 / 185 N and the law 300 / 310 N, falling at 320, 330, 380 N too. Before the stabilizer DCM
+    175 / 180 N and the law 285 N, falling at 290 N, surviving 295 N and falling from 300 N; before TALOS's 4 ms
+    multibody ZMP compensation 170 / 290 N, before the gentle touchdowns 160 / 270 N, with the 5 mm touchdown
+    depth 165 / 265 N, with the compensation on the reference's own COP 110 / 185 N."""
     text = (scenarios_dir / "talos_flat.toml").read_text()
     path = tmp_path / "talos_push.toml"
     path.write_text(text + f'\n[[disturbances]]\nkind = "push"\nstart = 1.75\nduration = 0.1\n'

@@ -68,6 +68,16 @@ def _with_profile(monkeypatch, robot: str, gait: dict | None = None, wbc: dict |
     monkeypatch.setitem(ROBOTS, robot, changed)
 
 
+def _contact_switches(phase: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(lift-off ticks, touchdown ticks) of a traced `phase` column: the first tick in single support, the first
+    after it."""
+    from controller.types import Phase
+
+    ss = Phase.SINGLE_SUPPORT.index
+    return (np.flatnonzero((phase[1:] == ss) & (phase[:-1] != ss)) + 1,
+            np.flatnonzero((phase[1:] != ss) & (phase[:-1] == ss)) + 1)
+
+
 def _check_walk(summary: dict, landing_tolerance: float, zmp_mean: float) -> None:
     assert summary["completed"], summary["fall_reason"]
     assert summary["steps_landed"] == summary["steps_planned"]
@@ -373,7 +383,6 @@ def test_the_robots_switch_contacts_without_kicking_their_joints(scenarios_dir, 
     no actuator's torque jumps by more than `max_lift_off_jump` [N m] (the first lift-off, from standing; the
     next, after a touchdown) from the tick before to the tick after. Over the 0.6 s (6 anchor times) since its
     touchdown the landed foot's target has reached its measured pose (measured 3e-6 and 1e-6 m)."""
-    from controller.types import Phase
     from tools.plants.full_body import FullBodyPlant
 
     q_ik, torque = [], []
@@ -391,9 +400,7 @@ def test_the_robots_switch_contacts_without_kicking_their_joints(scenarios_dir, 
     monkeypatch.setattr(FullBodyPlant, "step", logged_step)
     result = run_scenario(load(scenarios_dir / f"{scene}.toml"), duration=duration)
     q_ik, torque, phase = np.array(q_ik), np.array(torque), result.trace["phase"][:, 0]
-    ss = Phase.SINGLE_SUPPORT.index
-    lift_offs = np.flatnonzero((phase[1:] == ss) & (phase[:-1] != ss)) + 1
-    touchdowns = np.flatnonzero((phase[1:] != ss) & (phase[:-1] == ss)) + 1
+    lift_offs, touchdowns = _contact_switches(phase)
     assert len(lift_offs) == 2 and len(touchdowns) == 1
     for k in touchdowns:
         assert np.abs(q_ik[k] - q_ik[k - 1]).max() < 1.5e-3, k
@@ -405,11 +412,10 @@ def test_the_robots_switch_contacts_without_kicking_their_joints(scenarios_dir, 
 
 
 def test_the_zmp_compensation_waits_out_a_touchdown_and_not_a_lift_off(scenarios_dir, monkeypatch):
-    """`zmp_compensation_hold` (both profiles, 30 ms): eps restarts from 0 at every contact switch and stays there
-    for the hold after a touchdown, whose impact and IK snap move the reference's COP and the measured one for a
+    """`zmp_compensation_hold` (TALOS 30 ms, the G1 60 ms): eps restarts from 0 at every contact switch and stays
+    there for the hold after a touchdown, whose impact and IK snap move the reference's COP and the measured one for a
     few tens of ms (TALOS's eps ran into its 0.1 m bound there on fast steps); after a lift-off it follows the
     swing leg's share from the next tick."""
-    from controller.types import Phase
     from tools.plants.full_body import FullBodyPlant
 
     eps = []
@@ -423,9 +429,7 @@ def test_the_zmp_compensation_waits_out_a_touchdown_and_not_a_lift_off(scenarios
     result = run_scenario(load(scenarios_dir / "talos_flat.toml"), duration=1.8)
     eps, phase = np.array(eps), result.trace["phase"][:, 0]
     hold = round(result.plant.wbc.params.zmp_compensation_hold / result.trace.dt)
-    ss = Phase.SINGLE_SUPPORT.index
-    lift_offs = np.flatnonzero((phase[1:] == ss) & (phase[:-1] != ss)) + 1
-    touchdowns = np.flatnonzero((phase[1:] != ss) & (phase[:-1] == ss)) + 1
+    lift_offs, touchdowns = _contact_switches(phase)
     assert hold == 30 and len(lift_offs) == 2 and len(touchdowns) == 1
     for k in touchdowns:
         assert np.abs(eps[k - 1]).max() > 1e-3  # it was acting in the swing
