@@ -571,30 +571,31 @@ def test_talos_walks_on_after_catching_40_n_s_backward(start, scenarios_dir, tmp
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("robot,onsets,bounds", [("talos", (1.25, 1.55, 1.85, 2.15), (25.8, 26.6, 33.1, 51.8)),
-                                                 ("g1", (1.45, 1.65, 1.85, 2.05), (None, 8.1, 11.0, 18.2))])
-def test_the_one_step_push_limits_of_the_sweeps_base_walks(scenarios_dir, robot, onsets, bounds):
-    """The limits the README holds against the push sweeps' maps (`footguided push-limits`): both robots
-    survive every stance-side cell in single support under them and fall in every one above. TALOS's first onset is in
-    single support since its lift-off came earlier (1.234 s; 1.271 s before the gentle touchdowns); the G1's is
-    in double support, where either foot may step. With the stabilizer the base walks' capture points end 0.1-0.8
-    mm further from the outer edges (TALOS 27.2 / 27.0 N s at the first two onsets before, the G1 8.0 / 10.8 /
-    17.9); with the touchdown lead learnt from the first step the later onsets' steps are timed otherwise (TALOS
-    33.2 / 51.5 N s at the last two before, the G1 18.0 at its last); with the ZMP compensation's touchdown-only hold
-    TALOS's capture point at the first two onsets is 4.6 / 1.8 mm nearer the outer edge (27.5 / 27.2 / 33.3 / 51.7
-    N s before; the G1's the same)."""
+@pytest.mark.parametrize("robot,onsets,stances,bounds", [
+    ("talos", (1.25, 1.55, 1.85, 2.15, 2.339, 2.354, 3.505, 3.525), "LLLLRRLL",
+     (25.8, 26.6, 33.1, 51.8, 27.8, 26.2, 28.5, 26.5)),
+    ("g1", (1.45, 1.65, 1.85, 2.05, 2.261, 2.31, 3.143, 3.19), "LLLLRRLL", (8.1, 8.1, 11.0, 18.2, 10.1, 8.2, 10.0, 8.1))])
+def test_the_one_step_push_limits_of_the_sweeps_base_walks(scenarios_dir, robot, onsets, stances, bounds):
+    """The limits the README holds against the push sweeps' maps (`footguided push-limits`): a stance-side cell
+    above them is beyond a one-step catch (only the two-step catch can hold it). TALOS's first onset is in single
+    support since its lift-off came earlier (1.234 s; 1.271 s before the gentle touchdowns); the G1's is in the
+    double support before the step the others fall in, and the limit is that step's (8.1 N s from 52.1 mm). With
+    the stabilizer the base walks' capture points end 0.1-0.8 mm further from the outer edges (TALOS 27.2 / 27.0
+    N s at the first two onsets before, the G1 8.0 / 10.8 / 17.9); with the touchdown lead learnt from the first
+    step the later onsets' steps are timed otherwise (TALOS 33.2 / 51.5 N s at the last two before, the G1 18.0 at
+    its last); with the ZMP compensation's touchdown-only hold TALOS's capture point at the first two onsets is
+    4.6 / 1.8 mm nearer the outer edge (27.5 / 27.2 / 33.3 / 51.7 N s before; the G1's the same). The last four
+    onsets of each are those of the walking double-support sweeps, at and after the touchdowns of steps 2 and 3:
+    the foot that has just landed is the next step's stance."""
     from tools.loop import run_scenario
     from tools.push_limits import limits
     from tools.scenario import load
 
     result = run_scenario(load(scenarios_dir / "sweeps" / "bases" / f"{robot}_flat_impulse.toml"))
     assert result.completed  # its push has zero impulse
-    rows = limits(result, list(onsets), 0.1)  # the push sweeps' four onsets
-    for row, bound in zip(rows, bounds):
-        if bound is None:
-            assert row["impulse"] is None and row["why"] == "either foot may step"
-        else:
-            assert row["stance"] == "left" and row["impulse"] == pytest.approx(bound, abs=0.05)
+    rows = limits(result, list(onsets), 0.1)
+    assert [row["stance"][0].upper() for row in rows] == list(stances)
+    assert [row["impulse"] for row in rows] == pytest.approx(bounds, abs=0.05)
 
 
 @pytest.mark.slow

@@ -166,18 +166,22 @@ def test_the_outward_impulse_limit_of_a_short_push_is_the_capture_points_jump():
 
 
 def test_push_limits_rows(scenarios_dir, capsys):
-    """The point mass of the paper's Case I: one row per onset, from the walk's own capture point; none in double
-    support, for a push that outlasts the single support, or past the run."""
+    """The point mass of the paper's Case I: one row per onset, from the walk's own capture point (in the double
+    support before the first lift-off, for the first step: the left foot swings, the right one is its stance);
+    none for a push that outlasts the single support, or past the run."""
     from tools.cli import main
 
     assert main(["push-limits", str(scenarios_dir / "paper_case_1.toml"), "--onsets", "0.1,1.0,1.55,99"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     assert lines[0] == ("paper-case-1 [foot_guided], robot mass 6.0 kg, pushes of 0.1 s toward the stance foot's "
                         "side; the walk without pushes completed")
-    assert lines[2].split() == ["0.100", "double_support", "-", "-", "-", "-", "(either", "foot", "may", "step)"]
-    onset, phase, stance, zeta, margin, impulse = lines[3].split()
-    assert (onset, phase, stance) == ("1.000", "single_support", "left")
-    assert float(impulse) == pytest.approx(ld.outward_impulse_limit(float(margin) / 1e3, float(zeta), 6.0, 0.1),
-                                           abs=0.06)
+    for line, expected in zip(lines[2:4], (("0.100", "double_support", "right"), ("1.000", "single_support", "left"))):
+        onset, phase, stance, zeta, margin, impulse = line.split()
+        assert (onset, phase, stance) == expected
+        assert float(impulse) == pytest.approx(ld.outward_impulse_limit(float(margin) / 1e3, float(zeta), 6.0, 0.1),
+                                               abs=0.06)
     assert lines[4].endswith("(the push outlasts the single support)")
     assert lines[5].split()[:2] == ["99.000", "-"] and lines[5].endswith("(after the run)")
+    assert main(["push-limits", str(scenarios_dir / "paper_case_1.toml"), "--onsets", "3.4"]) == 0
+    assert capsys.readouterr().out.strip().splitlines()[2].split() == ["3.400", "settle", "-", "-", "-", "-",
+                                                                       "(settling)"]

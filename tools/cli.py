@@ -61,7 +61,8 @@ def _parser() -> argparse.ArgumentParser:
                                                  "results.csv, report.md"))
 
     pl = sub.add_parser("push-limits", help="the largest push toward the stance side that the step under way "
-                                            "can catch, at given onsets of the walk without its pushes")
+                                            "(in double support: the coming one) can catch, at given onsets of "
+                                            "the walk without its pushes")
     pl.add_argument("scenario", type=Path)
     pl.add_argument("--onsets", required=True, help="[s] comma-separated push onsets, e.g. 1.55,1.85")
     pl.add_argument("--push-duration", type=float, default=0.1, help="[s] (default 0.1)")

@@ -1,13 +1,15 @@
 """`footguided push-limits`: how large a push toward the stance side the step under way can still catch.
 
-The scenario is walked without its pushes (other disturbances kept). At each onset in single support the
-capture point's distance to the stance sole's outer edge (in that foot's frame) gives, through
-`controller.landing.outward_impulse_limit`, the largest push of `--push-duration` toward the stance side after
-which a landing of the swing foot can still catch the capture point without crossing the legs. Above it only a
-second step (the stance foot stepping out once the swing foot is down, the capture point diverging outward all
-the while), a crossover step or angular momentum can: a survival map's cells above it are beyond a one-step
-catch, whatever the controller. No limit is given in double support (either foot may step) or for a push that
-outlasts the single support (the support changes under it).
+The scenario is walked without its pushes (other disturbances kept). At each onset the capture point's distance
+to the stance sole's outer edge (in that foot's frame) gives, through `controller.landing.outward_impulse_limit`,
+the largest push of `--push-duration` toward the stance side after which a landing of the swing foot can still
+catch the capture point without crossing the legs. Above it only a second step (the stance foot stepping out
+once the swing foot is down, the capture point diverging outward all the while), a crossover step or angular
+momentum can: a survival map's cells above it are beyond a one-step catch, whatever the controller. In double
+support the step checked is the one to come: its swing foot lifts and the other foot, the last to land, is its
+stance. The walker keeps that order; lifting the stance foot instead would need the ZMP under the other foot,
+which drives the capture point outward faster still. No limit is given once the plan is done (settling) or for a
+push that outlasts the single support (the support changes under it).
 """
 
 from __future__ import annotations
@@ -45,8 +47,9 @@ def walk_mass(result) -> float:
 
 def limits(result, onsets: list[float], push_duration: float) -> list[dict]:
     """One row per onset [s] of a run's trace: phase, stance side, zeta [1/s], margin [m] of the capture point
-    inside the stance sole's outer edge, the largest stance-side impulse [N s] the step under way can catch, and
-    why there is none (`why`: double support, the push outlasting the single support, past the run)."""
+    inside the stance sole's outer edge, the largest stance-side impulse [N s] the step under way (in double
+    support: the step to come) can catch, and why there is none (`why`: settling, no step following, the push
+    outlasting the single support, past the run)."""
     sc, tr = result.scenario, result.trace
     mass = walk_mass(result)
     half_width = 0.5 * result.walker.params.sole.width
@@ -61,12 +64,18 @@ def limits(result, onsets: list[float], push_duration: float) -> list[dict]:
             continue
         phase = PHASES[int(tr["phase"][k, 0])]
         row["phase"] = phase.value
-        if phase is not Phase.SINGLE_SUPPORT:
-            row["why"] = "either foot may step" if phase is Phase.DOUBLE_SUPPORT else "settling"
+        if phase is Phase.SETTLE:
+            row["why"] = "settling"
             continue
         swing = tr["swing"][k:tr.n, 0]
-        leaves = np.flatnonzero(~single[k:] | (swing != swing[0]))  # a landing, or the next swing (no DS)
-        if k + int(round(push_duration / sc.dt)) > (k + int(leaves[0]) if len(leaves) else tr.n):
+        # in double support the step to come: its swing foot lifts, the other one (the last to land) pivots
+        start = 0 if phase is Phase.SINGLE_SUPPORT else _first(single[k:])
+        if start is None or swing[start] != swing[0]:
+            row["why"] = "no step follows"
+            continue
+        ends = _first(~single[k + start:] | (swing[start:] != swing[0]))  # a landing, or the next swing (no DS)
+        end = tr.n if ends is None else k + start + ends
+        if k + int(round(push_duration / sc.dt)) > end:
             row["why"] = "the push outlasts the single support"
             continue
         stance_left = int(tr["swing"][k, 0]) == 1  # the swing foot is the right one
@@ -79,6 +88,11 @@ def limits(result, onsets: list[float], push_duration: float) -> list[dict]:
         row.update(stance="left" if stance_left else "right", zeta=zeta, margin=margin,
                    impulse=outward_impulse_limit(margin, zeta, mass, push_duration))
     return rows
+
+
+def _first(mask: np.ndarray) -> int | None:
+    hits = np.flatnonzero(mask)
+    return int(hits[0]) if len(hits) else None
 
 
 _OUTCOME = {"completed": "completed", "fell": "fell", "interrupted": "was interrupted",
