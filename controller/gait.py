@@ -44,6 +44,7 @@ from controller.types import (Command, ControllerError, Estimate, Event, EventKi
                               WalkParams, mid_angle, wrap_angle)
 
 TOUCHDOWN_MIN_PROGRESS = 0.5  # share of the swing path's length before which a swing-foot contact is not a touchdown
+TOUCHDOWN_HEIGHT_TOLERANCE = 0.03  # [m] a swing-foot contact farther than this above or below its landing is not a touchdown
 TOUCHDOWN_GRACE = 0.2  # [s] a swing foot still in the air this long after T is put down where it is
 MODIFIED_ZMP_MARGIN = 0.003  # [m] a modified landing aims the ZMP this far inside the support edge
 REACH_TOLERANCE = 0.005  # [m] a landing demand farther than the reach by more than this is beyond it (step timing)
@@ -330,10 +331,13 @@ class Walker:
                 return True
             if not est.foot_contact[self.current_step.side]:
                 return False
-            # A contact early in the swing (a toe scraping the tread it leaves) is not a touchdown.
+            # A contact early in the swing (a toe scraping the tread it leaves) is not a touchdown, nor one off the
+            # landing's level (a foot box caught on a tread edge above or below it).
             late_in_swing = (self.tractor is not None and
                              self.tractor.path.arc_fraction(self.tractor.state.s) >= TOUCHDOWN_MIN_PROGRESS)
-            return late_in_swing and k - self._lift_tick >= self._ticks(0.5 * self.params.min_swing_duration)
+            step = self.current_step
+            level = abs(float(est.p_world_foot[step.side][2]) - float(step.p_world[2])) <= TOUCHDOWN_HEIGHT_TOLERANCE
+            return late_in_swing and level and k - self._lift_tick >= self._ticks(0.5 * self.params.min_swing_duration)
         return k >= self._landing_tick
 
     def _note_law_horizon(self, k: int, est: Estimate) -> None:

@@ -68,8 +68,8 @@ def test_the_towed_foot_cuts_the_lift_off_corner_and_the_raised_path_restores_th
     assert edge_clearance(predict_tow(raised, T), BLOCK, sole.heel_to_point, sole.toe_from_point) >= CLEARANCE - 2e-3
 
 
-def _block_scene(tmp_path, clearance: float):
-    path = tmp_path / f"block_{clearance}.toml"
+def _block_scene(tmp_path, clearance: float, height: float = 0.05):
+    path = tmp_path / f"block_{clearance}_{height}.toml"
     path.write_text(f"""name = "edge-strike"
 robot = "talos"
 [walk]
@@ -78,18 +78,32 @@ swing_clearance = {clearance}
 goal = [1.0, 0.0]
 [terrain]
 kind = "blocks"
-blocks = [{{ x = [0.35, 0.65], height = 0.05 }}]
+blocks = [{{ x = [0.35, 0.65], height = {height} }}]
 """)
     return path
 
 
 def test_a_too_small_clearance_strikes_the_riser_and_is_reported(tmp_path):
-    """1 mm over a 0.05 m block: the toe box hits the riser (the run may then fall; the strike is what counts).
-    (At 5 mm the walker's path, raised until the predicted towed foot clears the edges, no longer strikes.)"""
+    """1 mm over a 0.07 m block: the toe and heel boxes hit the edges (the run may then fall; the strikes are
+    what counts). Over the 0.05 m block of the test below it struck too until a contact off the landing's level
+    stopped counting as a touchdown (2026-12-25): stepping down, the sole caught the block's edge, that ended the
+    step 66 mm from its point, and the strikes followed; now that walk completes with none."""
     out = tmp_path / "low"
-    main(["run", str(_block_scene(tmp_path, 0.001)), "--out", str(out), "--quiet"])
+    main(["run", str(_block_scene(tmp_path, 0.001, 0.07)), "--out", str(out), "--quiet"])
     summary = json.loads((out / "summary.json").read_text())
     assert summary["edge_contacts"] > 0
+
+
+@pytest.mark.slow
+def test_a_1mm_clearance_steps_off_a_5cm_block_without_a_strike(tmp_path):
+    """The sole that caught the block's edge stepping down is no touchdown (`Walker._landed`): the foot goes on
+    down to the floor (measured: every landing within 1.5 mm of its point, no strike)."""
+    out = tmp_path / "low"
+    code = main(["run", str(_block_scene(tmp_path, 0.001)), "--out", str(out), "--quiet", "--no-recording"])
+    summary = json.loads((out / "summary.json").read_text())
+    assert code == 0 and summary["completed"], summary["fall_reason"]
+    assert summary["edge_contacts"] == 0
+    assert max(landing["error"] for landing in summary["landings"]) < 0.005
 
 
 @pytest.mark.slow

@@ -267,6 +267,28 @@ def test_stairs_at_the_allocators_limits(scenarios_dir, tmp_path, robot, rise, r
 
 
 @pytest.mark.slow
+def test_a_foot_caught_on_a_tread_edge_is_not_a_touchdown(scenarios_dir, tmp_path):
+    """TALOS down 0.12 m stairs on 0.25 m treads (its drop limit, the shortest tread): twice the left foot's box
+    caught the edge of the tread it was stepping down from, 0.11 m above its landing, and that contact ended the
+    step: the capture point was 114 and 130 mm from the law's target, and the foot then slid down the riser. A
+    contact off the landing's level (`TOUCHDOWN_HEIGHT_TOLERANCE`) is no touchdown now: every landing is on its
+    tread's level and the capture point within 6.1 mm of its target (the foot's box still brushes 4 edges; 19
+    before)."""
+    import json
+
+    from tools.cli import main
+
+    out = tmp_path / "walk"
+    assert main(["run", str(_stairs(scenarios_dir, tmp_path, "talos", -0.12, 0.25)), "--out", str(out),
+                 "--quiet", "--no-recording"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["completed"] and summary["steps_landed"] == summary["steps_planned"]
+    for landing in summary["landings"]:
+        assert abs(landing["actual"][2] - landing["planned"][2]) < 0.01, landing
+    assert max(landing["cp_target_error"] for landing in summary["landings"]) < 0.008
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("robot,seed", [("talos", 5), ("talos", 13), ("talos", 0), ("g1", 9), ("g1", 19)])
 def test_random_walkways_that_fell_before(scenarios_dir, tmp_path, robot, seed):
     """Random walkways that fell or were refused before this profile: TALOS seed 5 (both feet left the ground
