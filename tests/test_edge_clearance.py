@@ -97,7 +97,7 @@ def test_a_too_small_clearance_strikes_the_riser_and_is_reported(tmp_path):
 @pytest.mark.slow
 def test_a_1mm_clearance_steps_off_a_5cm_block_without_a_strike(tmp_path):
     """The sole that caught the block's edge stepping down is no touchdown (`Walker._landed`): the foot goes on
-    down to the floor (measured: every landing within 1.5 mm of its point, no strike)."""
+    down to the floor (measured: 7 steps, every landing within 1.5 mm of its point, no strike)."""
     out = tmp_path / "low"
     code = main(["run", str(_block_scene(tmp_path, 0.001)), "--out", str(out), "--quiet", "--no-recording"])
     summary = json.loads((out / "summary.json").read_text())
