@@ -44,7 +44,7 @@ from controller.types import (Command, ControllerError, Estimate, Event, EventKi
                               WalkParams, mid_angle, wrap_angle)
 
 TOUCHDOWN_MIN_PROGRESS = 0.5  # share of the swing path's length before which a swing-foot contact is not a touchdown
-TOUCHDOWN_HEIGHT_TOLERANCE = 0.03  # [m] a swing-foot contact farther than this above or below its landing is not a touchdown
+TOUCHDOWN_HEIGHT_TOLERANCE = 0.03  # [m] a contact farther than this off its landing's height is no touchdown
 TOUCHDOWN_GRACE = 0.2  # [s] a swing foot still in the air this long after T is put down where it is
 MODIFIED_ZMP_MARGIN = 0.003  # [m] a modified landing aims the ZMP this far inside the support edge
 REACH_TOLERANCE = 0.005  # [m] a landing demand farther than the reach by more than this is beyond it (step timing)

@@ -596,7 +596,8 @@ def test_talos_walks_on_after_catching_40_n_s_backward(start, scenarios_dir, tmp
 @pytest.mark.parametrize("robot,onsets,stances,bounds", [
     ("talos", (1.25, 1.55, 1.85, 2.15, 2.339, 2.354, 3.505, 3.525), "LLLLRRLL",
      (25.8, 26.6, 33.1, 51.8, 27.8, 26.2, 28.5, 26.5)),
-    ("g1", (1.45, 1.65, 1.85, 2.05, 2.261, 2.31, 3.143, 3.19), "LLLLRRLL", (8.1, 8.1, 11.0, 18.2, 10.1, 8.2, 10.0, 8.1))])
+    ("g1", (1.45, 1.65, 1.85, 2.05, 2.261, 2.31, 3.143, 3.19), "LLLLRRLL",
+     (8.1, 8.1, 11.0, 18.2, 10.1, 8.2, 10.0, 8.1))])
 def test_the_one_step_push_limits_of_the_sweeps_base_walks(scenarios_dir, robot, onsets, stances, bounds):
     """The limits the README holds against the push sweeps' maps (`footguided push-limits`): a stance-side cell
     above them is beyond a one-step catch (only the two-step catch can hold it). TALOS's first onset is in single
