@@ -291,6 +291,10 @@ class WbcParams:
     # in force: a saturated law's demand far off the soles (a push) otherwise accelerates the reference as no
     # contact can (inf: off)
     zmp_reference_max_outside: float = math.inf
+    # The swing foot's IK target is kept within the leg's straight length (hip pitch joint to foot frame, from the
+    # model) less this [m] (inf: off): a target beyond it stretched the swing leg, its ankle roll at the limit,
+    # until the IK's step diverged.
+    swing_reach_margin: float = math.inf
     fixed_joints: str = ""  # regex (re.search) of joints the IK leaves at the standing pose (arms, head)
     # Stance-ankle compliance: the PD gains of the ankles of the feet on the ground are scaled by this, so that
     # their torque, hence the centre of pressure under the sole, is mostly the feed-forward's (1: off).
@@ -324,6 +328,9 @@ class WbcParams:
     lift_off_keep_velocity: bool = True
 
     def __post_init__(self):
+        if not self.swing_reach_margin >= 0.0:  # also NaN
+            raise ValueError(f"WbcParams.swing_reach_margin must be >= 0 m, inf for off "
+                             f"(got {self.swing_reach_margin!r})")
         if not self.zmp_reference_max_outside >= 0.0:  # also NaN
             raise ValueError(f"WbcParams.zmp_reference_max_outside must be >= 0 m, inf for off "
                              f"(got {self.zmp_reference_max_outside!r})")

@@ -98,6 +98,17 @@ def com_height_step(z: float, vz: float, z_target: float, alpha: float, a_max: f
     return z + vz * dt, vz
 
 
+def straight_leg_reach(model, foot_frame: str) -> tuple[str, float]:
+    """The leg of `foot_frame`: (its first joint from the floating base (the hip), the distance [m] from that joint to
+    the foot frame with every joint at zero (the straight leg))."""
+    chain = [j for j in model.supports[model.frames[model.getFrameId(foot_frame)].parentJoint] if j > 1]
+    hip = model.names[chain[0]]  # 0: the universe, 1: the floating base
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, pin.neutral(model))
+    return hip, float(np.linalg.norm(data.oMf[model.getFrameId(foot_frame)].translation
+                                     - data.oMf[model.getFrameId(hip)].translation))
+
+
 def zmp_within(zmp_xy: np.ndarray, support, max_outside: float) -> np.ndarray:
     """The ZMP (2,) [m] drawn back toward the support region (`controller.support.SupportRegion`, None: none) to at
     most max_outside [m] outside it, along its offset from the region's closest point (inf: unchanged)."""
@@ -162,6 +173,7 @@ class WholeBodyController:
         self.kp, self.kv = self.kp_nominal.copy(), self.kv_nominal.copy()
         self.inv_kp = 1.0 / self.kp
         self.foot_frames = {s: f"{s.value}_foot" for s in Side}
+        self.hip_reach = {s: straight_leg_reach(self.model, self.foot_frames[s]) for s in Side}  # (hip frame, [m])
         m = params.cop_feedback_margin  # the stabilizer's soles: [m] half length and width, shrunk by the margin
         self.sole_half = (0.5 * robot.sole_size[0] - m, 0.5 * robot.sole_size[1] - m)
         self.ankle_actuators = {s: np.flatnonzero(self.ankles[s]) for s in Side}
@@ -256,6 +268,13 @@ class WholeBodyController:
         self._v_swing[:] = (vx + ax * dt, vy + ay * dt, vz + az * dt)
         T = self.foot_target[self.swing]
         T[:3, 3] = self._p_swing
+        if self.params.swing_reach_margin != math.inf:
+            hip, length = self.hip_reach[self.swing]
+            p_hip = self.robot.get_T_world_frame(hip)[:3, 3]
+            reach, offset = length - self.params.swing_reach_margin, T[:3, 3] - p_hip
+            distance = float(np.linalg.norm(offset))
+            if distance > reach:  # toward the hip: the leg stays bent enough for a well-conditioned IK step
+                T[:3, 3] = p_hip + offset * (reach / distance)
         if yaw_ref is not None:
             T[:3, :3] = _yaw_matrix(yaw_ref)
         self.foot_task[self.swing].T_world_frame = T

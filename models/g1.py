@@ -71,12 +71,15 @@ PROFILE = RobotProfile(
     # com_reference_measured, zmp_reference_max_outside 2 cm: after a push the reference COM neither runs off on
     # its own pendulum nor follows a saturated demand off the soles (with saturated_lift_off: 50 of 64 push cells
     # against 43).
+    # swing_reach_margin 15 mm: after a two-step catch the next swing leg, stretched toward a target near the ground
+    # 0.3 m from the other foot, its ankle roll at the limit, made the IK's step diverge (joint speeds to 5000 rad/s)
+    # and the G1 fell; 5 mm still did (models/README.md).
     # zmp_compensation_hold 60 ms (TALOS 30): eps waits out a touchdown's transient; 15 / 30 / 60 / 100 ms: random
     # family walks over 20 mm SS 20 / 6 / 4 / 5 of 100, against 14 held after lift-offs too (models/README.md).
     wbc=WbcParams(fixed_joints=r"_(shoulder|elbow|wrist)_", ankle_joints=r"^{side}_ankle_",
                   zmp_compensation_measured=1.0, zmp_compensation_time=0.005, zmp_compensation_hold=0.06,
                   com_height_lead_up=1.0, com_height_lead_down=True,
                   com_reference_measured=True,
-                  zmp_reference_max_outside=0.02,
+                  zmp_reference_max_outside=0.02, swing_reach_margin=0.015,
                   cop_feedback_gain=0.5, force_difference_gain=1e-4),
 )

@@ -565,12 +565,14 @@ def test_the_g1_steps_out_of_forward_pushes_its_old_reference_fell_under(force, 
     `com_reference_measured` and `zmp_reference_max_outside` (the profile before them) it falls (the sagittal
     push sweep; measured at each onset; at 1.85 s it also completes without them since the gentle touchdowns).
     13 N s forward, held at 1.85 s with them before the 2 mm touchdown depth, falls there since. The profile before
-    them is run without the stabilizer too: with it, it completes at 1.65 s."""
+    them is run without the stabilizer and the swing target's reach bound too: with the stabilizer it completes at
+    1.65 s, with the bound at both onsets."""
     path = _pushed(scenarios_dir, tmp_path, "g1_flat", start, force, 0.1)
     result = run_scenario(load(path))
     assert result.completed, result.fall_reason
     _with_profile(monkeypatch, "g1", gait={"saturated_lift_off": float("inf")},
-                  wbc={"com_reference_measured": False, "zmp_reference_max_outside": float("inf"), **NO_STABILIZER})
+                  wbc={"com_reference_measured": False, "zmp_reference_max_outside": float("inf"), **NO_STABILIZER,
+                       "swing_reach_margin": float("inf")})
     assert not run_scenario(load(path)).completed
 
 
@@ -675,6 +677,39 @@ def test_the_g1_catches_a_push_toward_its_stance_foot(impulse, start, rule, even
     assert events
     monkeypatch.setattr(Walker, rule, lambda self, *args: False)
     assert not run_scenario(load(path)).completed
+
+
+@pytest.mark.slow
+def test_the_swing_target_within_reach_keeps_the_ik_step_bounded(scenarios_dir, tmp_path, monkeypatch):
+    """7 N s to the left at 1.65 s (`g1_lateral_impulse`'s cell, under the one-step limit): the catch step lands
+    beside the left foot, the left foot steps out 0.24 m, and the next swing starts with the feet 0.3 m apart and
+    the capture point over the left foot. Its towed foot hovers near the ground 0.3 m out: the right leg,
+    reaching for it, straightens (knee 0.2 rad) with its ankle roll at the 0.262 rad limit, and the IK's step
+    diverged within 30 ms (joint speeds to thousands of rad/s) and the G1 fell. With the target kept within the
+    straight leg less `swing_reach_margin` the leg stays bent and the walk completes, its IK joint speeds within
+    those of walking but on one touchdown tick."""
+    import controller.wbc as wbc_module
+
+    path = _pushed(scenarios_dir, tmp_path, "g1_flat", 1.65, (0.0, 70.0, 0.0), 0.1)
+    speeds = []
+    update = wbc_module.WholeBodyController.update
+
+    def recorded(self, *args, **kwargs):
+        targets = update(self, *args, **kwargs)
+        speeds.append(float(np.abs(self.dq).max()))
+        return targets
+
+    monkeypatch.setattr(wbc_module.WholeBodyController, "update", recorded)
+    result = run_scenario(load(path))
+    assert result.completed, result.fall_reason
+    assert result.walker.landings[2].planned[1] > 0.3  # the left foot stepped out (planned 0.1185 m)
+    fast = int(np.sum(np.array(speeds) > 10.0))  # [rad/s]
+    assert fast <= 1, fast  # measured: 1, a 56 rad/s knee step on the touchdown tick at 3.85 s
+    speeds.clear()
+    _with_profile(monkeypatch, "g1", wbc={"swing_reach_margin": float("inf")})
+    result = run_scenario(load(path))
+    assert not result.completed
+    assert int(np.sum(np.array(speeds) > 100.0)) > 100  # measured: 430 ticks
 
 
 @pytest.mark.slow
