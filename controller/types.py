@@ -291,8 +291,8 @@ class WbcParams:
     # in force: a saturated law's demand far off the soles (a push) otherwise accelerates the reference as no
     # contact can (inf: off)
     zmp_reference_max_outside: float = math.inf
-    # The swing foot's IK target is kept within the leg's straight length (hip pitch joint to foot frame, from the
-    # model) less this [m] (inf: off): a target beyond it stretched the swing leg, its ankle roll at the limit,
+    # The swing foot's IK target is kept within the leg's straight length (its first joint to the foot frame, from
+    # the model) less this [m] (inf: off): a target beyond it stretched the swing leg, its ankle roll at the limit,
     # until the IK's step diverged.
     swing_reach_margin: float = math.inf
     fixed_joints: str = ""  # regex (re.search) of joints the IK leaves at the standing pose (arms, head)

@@ -19,7 +19,8 @@ Per 1 ms tick (`WholeBodyController.update`):
    so that the IK's solution does not jump on the touchdown tick. The swing foot
    follows a reference state integrated from the tractor's traction f_VT (eq. 32: the foot acceleration,
    computed by the tractor on the measured foot), so the reference leads the measurement as position
-   control needs.
+   control needs; with `swing_reach_margin` its IK target is drawn toward the hip to within the straight leg's
+   length (`straight_leg_reach`) less that margin, so that a stretched leg never makes the IK's step diverge.
    The stabilizer (controller.stabilizer) splits the desired ZMP between the feet on the ground; with
    `force_difference_gain` the feet's targets move apart vertically until the measured normal forces share the
    weight so.
