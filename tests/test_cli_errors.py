@@ -31,7 +31,8 @@ CASES = [
     ("too_high", GOOD.replace("[0.12, 0.05, 0.0]", "[0.25, 0.05, 0.1]") + STAIRS.format(rise=0.1),
      "walk.steps[0].at: 0.100 m above the pivot foot, beyond the point-mass rise limit of 0.050 m "
      "(got [0.25, 0.05, 0.1])"),
-    ("too_low", GOOD.replace("[0.12, 0.05, 0.0]", "[0.25, 0.05, 0.0]") + STAIRS.format(rise=-0.1),
+    ("too_low", GOOD.replace("[0.12, 0.05, 0.0]", "[0.25, 0.05, 0.0]") + STAIRS.format(rise=-0.1)
+     + "[initial]\ncom = [0.0, 0.0, 0.4]\nleft_foot = [0.0, 0.05, 0.1]\nright_foot = [0.0, -0.05, 0.1]\n",
      "walk.steps[0].at: 0.100 m below the pivot foot, beyond the point-mass drop limit of 0.050 m "
      "(got [0.25, 0.05, 0.0])"),
     ("overlap", GOOD.replace("[0.12, 0.05, 0.0]", "[0.01, -0.04, 0.0]"),
@@ -49,6 +50,15 @@ CASES = [
     ("sole_full_body", 'robot = "g1"\n[sole]\nlength = 0.1\n[walk]\nstep_duration = 1.0\ngoal = [1.0, 0.0]\n',
      "sole: is for the point mass only (a full-body robot takes its soles from its model) (got {'length': 0.1})"),
     ("not_toml", "robot = \n", None),
+    # accepted once, then a MuJoCo or controller traceback
+    ("stairs_run_tiny", GOOD + STAIRS.format(rise=0.03).replace("run = 0.3", "run = 1e-300"),
+     "terrain.run: must be >= 0.001 m (got 1e-300)"),
+    ("sole_width_tiny", GOOD + "[sole]\nwidth = 5e-324\n", "sole.width: must be >= 0.01 m (got 5e-324)"),
+    ("com_far", GOOD + "[initial]\ncom = [100.0, 0.0, 0.3]\n",
+     "initial.com: must be at most its height above the feet (0.3 m) from a foot horizontally (farther, it leans "
+     "past 45 deg: a fall) (got [100.0, 0.0, 0.3])"),
+    ("foot_under_ground", GOOD + "[initial]\nright_foot = [0.0, -0.05, -0.5]\n",
+     "initial.right_foot: z must be the ground height 0.000 m there (got [0.0, -0.05, -0.5])"),
 ]
 
 
@@ -116,3 +126,41 @@ def test_bad_push_limits_option(tmp_path, capsys, args, message):
     path.write_text(GOOD)
     assert main(["push-limits", str(path), *args]) == 2
     assert capsys.readouterr().err.strip() == f"footguided: error: {message}"
+
+
+@pytest.mark.parametrize("command", [["run", "SCENARIO", "--out", "OUT"], ["paper", "--out", "OUT"],
+                                     ["push-limits", "SCENARIO", "--onsets", "1.0"]], ids=["run", "paper", "push-limits"])
+def test_negative_seed_is_refused_at_parsing(tmp_path, capsys, command):
+    # numpy refuses a negative seed, once the output folder was made
+    path = tmp_path / "ok.toml"
+    path.write_text(GOOD)
+    argv = [{"SCENARIO": str(path), "OUT": str(tmp_path / "o")}.get(a, a) for a in command]
+    with pytest.raises(SystemExit) as e:
+        main(argv + ["--seed", "-1"])
+    assert e.value.code == 2
+    assert capsys.readouterr().err == (
+        "footguided: error: argument --seed: must be an integer in [0, 9223372036854775807] (got '-1')\n")
+    assert not (tmp_path / "o").exists()
+
+
+def test_empty_out_is_refused(tmp_path, capsys):
+    # Path("") is the current folder
+    path = tmp_path / "ok.toml"
+    path.write_text(GOOD)
+    with pytest.raises(SystemExit) as e:
+        main(["run", str(path), "--out", "", "--quiet"])
+    assert e.value.code == 2
+    assert capsys.readouterr().err == "footguided: error: argument --out: must not be empty (got '')\n"
+
+
+def test_export_mjcf_to_a_folder_is_refused(tmp_path, capsys, scenarios_dir):
+    assert main(["export-mjcf", str(scenarios_dir / "g1_flat.toml"), "--out", str(tmp_path)]) == 2
+    assert capsys.readouterr().err == (
+        f"footguided: error: --out: is a folder; give the XML file to write (got '{tmp_path}')\n")
+    assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("repeat", ["-1", "0", "1000000000000"])
+def test_bench_repeat_is_bounded(capsys, repeat):
+    assert main(["bench", "--repeat", repeat, "--robots", ""]) == 2
+    assert capsys.readouterr().err == f"footguided: error: --repeat: must be an integer in [1, 1000000] (got {repeat})\n"

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from tools.cli import main
-from tools.sweep import (check_path, expand, load_sweep, run_id, run_seed, set_path, split_key)
+from tools.sweep import (_plan, check_path, expand, load_sweep, run_id, run_seed, set_path, split_key)
 from tools.sweep_report import largest_survived, wilson
 
 from conftest import ROOT, SCENARIOS
@@ -105,6 +105,23 @@ ERRORS = [
      '[[axes]]\nkey = "sole.length"\nvalues = [0.05, 0.09]\n[[axes]]\nkey = "sole.heel_to_point"\nvalues = [0.04, 0.08]\n',
      f"run r0001 (sole.length = 0.05, sole.heel_to_point = 0.08) is rejected: {BASE}: sole.heel_to_point: "
      "must be within the sole length 0.05 m (got 0.08)"),
+    ("samples_huge", 'samples = 1000000000000\n[[axes]]\nkey = "walk.step_duration"\nrange = [0.7, 0.8]\n',
+     "samples: must be <= 100000 (the most runs of one sweep) (got 1000000000000)"),
+    ("grid_huge", "".join(f'[[axes]]\nkey = "{k}"\nvalues = [{", ".join(str(0.5 + i / 1000) for i in range(50))}]\n'
+                          for k in ("walk.step_duration", "walk.tractor_mass", "walk.tractor_alpha", "dt",
+                                    "disturbances.0.start", "disturbances.0.duration")),
+     "axes: the grid has 15625000000 runs (the product of the axes' numbers of values), more than the 100000 of "
+     "one sweep (got [50, 50, 50, 50, 50, 50])"),
+    ("overlapping_keys", '[[axes]]\nkey = "disturbances.0.force.1"\nvalues = [1.0]\n'
+     '[[axes]]\nkey = "disturbances.0.force"\nvalues = [[0.0, 2.0, 0.0]]\n',
+     "axes[1].key: overlaps axes[0].key = 'disturbances.0.force.1': one is a part of the other "
+     "(got 'disturbances.0.force')"),
+    ("key_into_replacement", '[[axes]]\nkey = "disturbances"\nvalues = [[]]\n'
+     '[[axes]]\nkey = "disturbances.0.start"\nvalues = [0.5]\n',
+     "axes[1].key: overlaps axes[0].key = 'disturbances': one is a part of the other (got 'disturbances.0.start')"),
+    ("long_value_cut", AXIS.replace("[0.8]", f'["{"x" * 5000}"]'),
+     f"axes[0].values: walk.step_duration = '{'x' * 199}... is rejected: {BASE}: walk.step_duration: must be a "
+     f"finite number (got '{'x' * 199}...)"),
 ]
 
 
@@ -120,7 +137,7 @@ def test_sweep_file_errors(tmp_path, capsys, name, body, message):
 def test_base_errors(tmp_path, capsys):
     cases = [(write_sweep(tmp_path, AXIS, base=None, name="a.toml"), "base: is required (got None)"),
              (write_sweep(tmp_path, AXIS, base="nope.toml", name="b.toml"),
-              f"base: cannot read {tmp_path / 'nope.toml'} (No such file or directory) (got 'nope.toml')"),
+              f"base: {tmp_path / 'nope.toml'}: cannot read the file (No such file or directory) (got 'nope.toml')"),
              (write_sweep(tmp_path, AXIS, base=SCENARIOS / "sweeps" / "talos_lateral_push.toml", name="c.toml"),
               f"base: the base scenario is rejected: {SCENARIOS / 'sweeps' / 'talos_lateral_push.toml'}: robot: "
               f"is required (got None) (got '{SCENARIOS / 'sweeps' / 'talos_lateral_push.toml'}')")]
@@ -131,6 +148,117 @@ def test_base_errors(tmp_path, capsys):
         assert capsys.readouterr().err == f"footguided: error: {p}: {message}\n"
     assert main(["sweep", str(bad_toml), "--out", str(tmp_path / "out")]) == 2
     assert capsys.readouterr().err.startswith(f"footguided: error: {bad_toml}: not valid TOML (")
+
+
+def test_sweep_or_base_not_utf8(tmp_path, capsys):
+    binary = tmp_path / "binary.toml"
+    binary.write_bytes(b"seed = 0\n\xff\n")
+    base = write_sweep(tmp_path, AXIS, base="binary.toml", name="b.toml")
+    assert main(["sweep", str(binary), "--out", str(tmp_path / "out")]) == 2
+    assert capsys.readouterr().err == (f"footguided: error: {binary}: is not UTF-8 text (a TOML file must be) "
+                                       "(got byte 0xff at offset 9)\n")
+    assert main(["sweep", str(base), "--out", str(tmp_path / "out")]) == 2
+    assert capsys.readouterr().err == (f"footguided: error: {base}: base: {binary}: is not UTF-8 text (a TOML file "
+                                       "must be) (got byte 0xff at offset 9) (got 'binary.toml')\n")
+
+
+def test_sweep_nested_too_deeply(tmp_path, capsys):
+    p = write_sweep(tmp_path, "seed = " + "[" * 5000 + "]" * 5000 + "\n" + AXIS)
+    assert main(["sweep", str(p), "--out", str(tmp_path / "out")]) == 2
+    assert capsys.readouterr().err == (f"footguided: error: {p}: not valid TOML (arrays or tables nested too "
+                                       "deeply)\n")
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs a FIFO")
+def test_sweep_or_base_fifo_is_not_read(tmp_path, capsys):
+    # a FIFO blocks the reader until something writes to it
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)
+    base = write_sweep(tmp_path, AXIS, base="fifo.toml", name="b.toml")
+    assert main(["sweep", str(fifo), "--out", str(tmp_path / "out")]) == 2
+    assert capsys.readouterr().err == f"footguided: error: {fifo}: is not a regular file (got '{fifo}')\n"
+    assert main(["sweep", str(base), "--out", str(tmp_path / "out")]) == 2
+    assert capsys.readouterr().err == (f"footguided: error: {base}: base: {fifo}: is not a regular file "
+                                       f"(got '{fifo}') (got 'fifo.toml')\n")
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/zero"), reason="needs /dev/zero")
+def test_sweep_or_base_device_is_not_read(tmp_path, capsys):
+    # /dev/zero never ends: reading it would hang and fill the memory
+    base = write_sweep(tmp_path, AXIS, base="/dev/zero")
+    assert main(["sweep", "/dev/zero", "--out", str(tmp_path / "out")]) == 2
+    assert capsys.readouterr().err == "footguided: error: /dev/zero: is not a regular file (got '/dev/zero')\n"
+    assert main(["sweep", str(base), "--out", str(tmp_path / "out")]) == 2
+    assert capsys.readouterr().err == (f"footguided: error: {base}: base: /dev/zero: is not a regular file "
+                                       "(got '/dev/zero') (got '/dev/zero')\n")
+
+
+def test_sweep_out_is_checked_before_anything_is_written(tmp_path, capsys):
+    p = write_sweep(tmp_path, AXIS)
+    file = tmp_path / "file"
+    file.write_text("")
+    dangling = tmp_path / "dangling"
+    dangling.symlink_to(tmp_path / "nowhere")
+    for out, message in [(file, f"--out: is a file, not a folder (got '{file}')"),
+                         (dangling, "--out: cannot create the folder: it exists and is not a folder (a dangling "
+                                    f"link?) (got '{dangling}')")]:
+        assert main(["sweep", str(p), "--out", str(out), "--quiet"]) == 2
+        assert capsys.readouterr().err == f"footguided: error: {message}\n"
+    assert file.read_text() == "" and not (tmp_path / "nowhere").exists()
+    with pytest.raises(SystemExit) as e:
+        main(["sweep", str(p), "--out", ""])  # Path("") would be the current folder
+    assert e.value.code == 2
+    assert capsys.readouterr().err == "footguided: error: argument --out: must not be empty (got '')\n"
+
+
+def test_workers_bounded_before_anything_is_written(tmp_path, capsys):
+    p = write_sweep(tmp_path, AXIS)
+    assert main(["sweep", str(p), "--out", str(tmp_path / "o"), "--workers", "2147483647"]) == 2
+    assert capsys.readouterr().err == "footguided: error: --workers: must be <= 1024 (got 2147483647)\n"
+    assert not (tmp_path / "o").exists()
+
+
+RUN = "runs/r0000/run.json"
+RESUME_ERRORS = [
+    ("plan_not_a_table", "sweep.json", b"[]",
+     "--resume: OUT holds a different sweep (its sweep.json does not match SWEEP) (got 'OUT')"),
+    ("plan_not_utf8", "sweep.json", b"\xff\xfe",
+     "--out: OUT/sweep.json is unreadable ('utf-8' codec can't decode byte 0xff in position 0: invalid start "
+     "byte) (got 'OUT')"),
+    ("run_without_axes", RUN, b'{"run": "r0000"}',
+     f"--resume: OUT/{RUN}: axes: must be the values sweep.json plans for r0000, {{'walk.step_duration': 0.8}} "
+     "(got None)"),
+    ("run_not_a_table", RUN, b"[1, 2]", f"--resume: OUT/{RUN}: is not a run record {{run, seed, axes, row}} (got [1, 2])"),
+    ("run_empty_axes", RUN, b'{"run": "r0000", "axes": {}, "row": {"exit": 0}}',
+     f"--resume: OUT/{RUN}: axes: must be the values sweep.json plans for r0000, {{'walk.step_duration': 0.8}} "
+     "(got {})"),
+    ("run_bad_row", RUN, b'{"run": "r0000", "axes": {"walk.step_duration": 0.8}, "row": {"exit": "0"}}',
+     f"--resume: OUT/{RUN}: row: must be a results row as the sweep writes it (exit 0, 1 or 2, error, each column "
+     "of its type) (got {'exit': '0'})"),
+]
+
+
+@pytest.mark.parametrize("name,file,content,message", RESUME_ERRORS, ids=[c[0] for c in RESUME_ERRORS])
+def test_resume_refuses_damaged_files(tmp_path, capsys, name, file, content, message):
+    p = write_sweep(tmp_path, AXIS)
+    sweep = load_sweep(p)
+    out = tmp_path / "out"
+    (out / "runs" / "r0000").mkdir(parents=True)  # as an interrupted sweep leaves it, but for the damage
+    (out / "sweep.json").write_text(json.dumps(_plan(sweep, expand(sweep))))
+    (out / file).write_bytes(content)
+    assert main(["sweep", str(p), "--out", str(out), "--resume", "--quiet"]) == 2
+    assert capsys.readouterr().err == "footguided: error: " + message.replace("OUT", str(out)).replace(
+        "SWEEP", str(p)) + "\n"
+    assert sorted(f.name for f in out.iterdir()) == ["runs", "sweep.json"]  # nothing run, nothing written
+
+
+def test_unreachable_ray_address_is_refused_at_once(tmp_path, capsys):
+    # nothing listens on port 1: ray.init would retry it for minutes
+    p = write_sweep(tmp_path, AXIS)
+    assert main(["sweep", str(p), "--out", str(tmp_path / "o"), "--ray", "127.0.0.1:1"]) == 2
+    assert capsys.readouterr().err == ("footguided: error: --ray: nothing accepts a connection at 127.0.0.1:1 "
+                                       "(Connection refused) (got '127.0.0.1:1')\n")
+    assert not (tmp_path / "o").exists()
 
 
 def test_argument_errors(tmp_path, capsys, monkeypatch):

@@ -16,8 +16,10 @@ import numpy as np
 
 from controller import foot_guided as fg
 from controller.preview import PreviewControl
+from tools.execute import BadInput
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+MAX_REPEAT = 1_000_000  # --repeat: timings per figure (each kept, 8 bytes; the default 20000 takes seconds)
 
 
 def _median_us(fn, repeat: int) -> float:
@@ -31,6 +33,8 @@ def _median_us(fn, repeat: int) -> float:
 
 
 def main(repeat: int = 20000, robots=("talos", "g1")) -> int:
+    if not 1 <= repeat <= MAX_REPEAT:
+        raise BadInput(f"--repeat: must be an integer in [1, {MAX_REPEAT}] (got {repeat})")
     zeta = math.sqrt(9.8 / 0.3)
     p, v = np.array([0.01, -0.02]), np.array([0.1, 0.2])
     pivot, landing = np.array([0.0, -0.05]), np.array([0.12, 0.02])

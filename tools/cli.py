@@ -15,10 +15,28 @@ from pathlib import Path
 import numpy as np
 
 from tools.execute import BadInput, execute
-from tools.scenario import PLANNERS, ScenarioError, check_output_dir, load
+from tools.scenario import MAX_SEED, PLANNERS, ScenarioError, _shown, check_output_dir, load
 
 PAPER_CASES = ("paper_case_1", "paper_case_2", "paper_case_3", "paper_case_4")
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+
+
+def seed_arg(text: str) -> int:
+    """--seed: an integer in [0, MAX_SEED] (numpy's generators refuse a negative seed)."""
+    try:
+        seed = int(text)
+    except ValueError:
+        seed = -1
+    if not 0 <= seed <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"must be an integer in [0, {MAX_SEED}] (got {_shown(text)})")
+    return seed
+
+
+def path_arg(text: str) -> Path:
+    """--out: a non-empty path (Path("") is the current folder, which nobody means)."""
+    if not text:
+        raise argparse.ArgumentTypeError("must not be empty (got '')")
+    return Path(text)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -33,8 +51,8 @@ def _parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("run", help="run one scenario headless: summary.json, recording.rrd, loci.png")
     r.add_argument("scenario", type=Path)
-    r.add_argument("--out", type=Path, default=None, help="output folder (default runs/<scenario name>)")
-    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--out", type=path_arg, default=None, help="output folder (default runs/<scenario name>)")
+    r.add_argument("--seed", type=seed_arg, default=0)
     r.add_argument("--duration", type=float, default=None, help="[s] override the run length")
     r.add_argument("--planner", choices=PLANNERS, default=None, help="default: the scenario's (foot_guided)")
     r.add_argument("--no-recording", action="store_true")
@@ -46,9 +64,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--serve-web", action="store_true", help="serve a rerun web viewer and stream the run to it")
 
     pp = sub.add_parser("paper", help="the paper's four COM-ZMP cases, their figures and recordings")
-    pp.add_argument("--out", type=Path, default=Path("runs/paper"))
+    pp.add_argument("--out", type=path_arg, default=Path("runs/paper"))
     pp.add_argument("--planner", choices=PLANNERS, default="foot_guided")
-    pp.add_argument("--seed", type=int, default=0)
+    pp.add_argument("--seed", type=seed_arg, default=0)
     pp.add_argument("--quiet", action="store_true")
 
     b = sub.add_parser("bench", help="cost of the law, of preview control and of a tick (medians)")
@@ -66,11 +84,11 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("scenario", type=Path)
     pl.add_argument("--onsets", required=True, help="[s] comma-separated push onsets, e.g. 1.55,1.85")
     pl.add_argument("--push-duration", type=float, default=0.1, help="[s] (default 0.1)")
-    pl.add_argument("--seed", type=int, default=0, help="the walk's seed (sensor noise)")
+    pl.add_argument("--seed", type=seed_arg, default=0, help="the walk's seed (sensor noise)")
 
     e = sub.add_parser("export-mjcf", help="write the MuJoCo model of a full-body scenario as XML")
     e.add_argument("scenario", type=Path)
-    e.add_argument("--out", type=Path, required=True)
+    e.add_argument("--out", type=path_arg, required=True)
     return p
 
 
@@ -193,7 +211,9 @@ def cmd_export(args) -> int:
     sc = load(args.scenario)
     if sc.is_point_mass:
         raise BadInput(f"{sc.path}: robot: export-mjcf needs a full-body robot (got {sc.robot!r})")
-    check_output_dir(args.out.parent)
+    if args.out.is_dir():
+        raise BadInput(f"--out: is a folder; give the XML file to write (got {_shown(str(args.out))})")
+    check_output_dir(args.out.parent, (args.out.name,))
     from tools.plants.full_body import export_mjcf
 
     export_mjcf(sc, args.out)

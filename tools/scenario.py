@@ -60,6 +60,9 @@ MAX_TRACTOR_MASS = 1000.0  # [kg]
 MAX_MASS = 10000.0  # [kg] point mass
 MAX_COM_HEIGHT = 5.0  # [m] point-mass COM above its feet
 MAX_SOLE = 1.0  # [m] sole length and width
+MIN_SOLE = 0.01  # [m] sole length and width: no foot is smaller (a 5e-324 m sole halves to 0: the walker raises)
+MIN_TERRAIN_SIZE = 0.001  # [m] stairs run and rise, block length and height, terrain width (MuJoCo takes a box
+# thinner than ~1e-15 m for a size of 0 and refuses the model)
 MAX_DISTURBANCES = 100
 MAX_FORCE = 10000.0  # [N] each component of a push
 MAX_IMPULSE = 1000.0  # [N s] each component of a push
@@ -211,7 +214,7 @@ class _Reader:
         return self.table.get(name, default)
 
     def number(self, name: str, default=None, *, positive=False, nonnegative=False, required=False,
-               maximum=None, unit=""):
+               minimum=None, maximum=None, unit=""):
         if name not in self.table:
             if required:
                 self.fail(name, "is required", None)
@@ -223,6 +226,8 @@ class _Reader:
             self.fail(name, "must be > 0", v)
         if nonnegative and not v >= 0:
             self.fail(name, "must be >= 0", v)
+        if minimum is not None and v < minimum:
+            self.fail(name, f"must be >= {minimum:g}{unit}", v)
         if maximum is not None and v > maximum:
             self.fail(name, f"must be <= {maximum:g}{unit}", v)
         return float(v)
@@ -292,12 +297,18 @@ class _Reader:
 def load(path: str | Path) -> Scenario:
     """Read and validate a scenario file; raises ScenarioError (one line) on any bad input."""
     path = Path(path)
+    return parse(read_toml(path), path)
+
+
+def read_toml(path: Path, what: str = "scenario") -> dict:
+    """The tables of a TOML file (a scenario, or a sweep: `what`) of at most MAX_FILE_BYTES of UTF-8 text;
+    raises ScenarioError with a line `PATH: problem (got ...)`."""
     try:
         info = path.stat()
     except OSError as e:
         raise ScenarioError(f"{path}: cannot read the file ({e.strerror})") from None
     if stat.S_ISDIR(info.st_mode):
-        raise ScenarioError(f"{path}: is a directory, not a scenario file (got {_shown(str(path))})")
+        raise ScenarioError(f"{path}: is a directory, not a {what} file (got {_shown(str(path))})")
     if not stat.S_ISREG(info.st_mode):  # a FIFO or a device could block or never end
         raise ScenarioError(f"{path}: is not a regular file (got {_shown(str(path))})")
     try:
@@ -306,7 +317,7 @@ def load(path: str | Path) -> Scenario:
     except OSError as e:
         raise ScenarioError(f"{path}: cannot read the file ({e.strerror})") from None
     if len(raw) > MAX_FILE_BYTES:
-        raise ScenarioError(f"{path}: is larger than {MAX_FILE_BYTES} bytes, too large for a scenario "
+        raise ScenarioError(f"{path}: is larger than {MAX_FILE_BYTES} bytes, too large for a {what} "
                             f"(got {info.st_size} bytes)")
     try:
         text = raw.decode("utf-8")
@@ -320,7 +331,7 @@ def load(path: str | Path) -> Scenario:
         raise ScenarioError(f"{path}: not valid TOML ({e})") from None
     except RecursionError:
         raise ScenarioError(f"{path}: not valid TOML (arrays or tables nested too deeply)") from None
-    return parse(data, path)
+    return data
 
 
 def parse(data: dict, path: Path) -> Scenario:
@@ -353,6 +364,7 @@ def parse(data: dict, path: Path) -> Scenario:
     walk = _walk(path, top.raw("walk"), robot)
     _check_walk(path, walk, top.table["walk"])
     _check_on_walkway(path, terrain, initial, walk)
+    _check_feet_on_ground(path, terrain, initial)
     disturbances = _disturbances(path, top.raw("disturbances", []), point_mass, dt)
     top.finish()
 
@@ -382,9 +394,10 @@ def check_run_length(sc: Scenario, n_steps: int) -> None:
                             f"(got {n_steps} steps)")
 
 
-def check_output_dir(out: Path) -> None:
-    """Create the output folder and make sure the run can write its files there; raises ScenarioError with a
-    line `--out: problem (got PATH)`. Cheap: one mkdir, one stat per output file, one temporary file."""
+def check_output_dir(out: Path, files: tuple[str, ...] = OUTPUT_FILES) -> None:
+    """Create the output folder and make sure the run (or the sweep: its `files`) can write its files there;
+    raises ScenarioError with a line `--out: problem (got PATH)`. Cheap: one mkdir, one stat per output file,
+    one temporary file."""
     out = Path(out)
     shown = _shown(str(out))
     if out.exists() and not out.is_dir():
@@ -396,7 +409,7 @@ def check_output_dir(out: Path) -> None:
                             f"(got {shown})") from None
     except OSError as e:
         raise ScenarioError(f"--out: cannot create the folder ({e.strerror}) (got {shown})") from None
-    for name in OUTPUT_FILES:
+    for name in files:
         target = out / name
         if target.is_dir():
             raise ScenarioError(f"--out: {name} there is a folder, the run cannot write that file (got {shown})")
@@ -453,6 +466,17 @@ def _check_on_walkway(path: Path, terrain: Terrain, initial: Initial, walk: Walk
                                 f"(got {list(p)!r})")
 
 
+def _check_feet_on_ground(path: Path, terrain: Terrain, initial: Initial) -> None:
+    """The initial feet on the ground under them, as a landing point must be (a foot in the air or under the
+    ground has no support to start from)."""
+    for key, p in (("initial.left_foot", initial.left_foot), ("initial.right_foot", initial.right_foot)):
+        if p is None:
+            continue
+        ground = float(terrain.height_at(p[0]))
+        if abs(p[2] - ground) > LANDING_HEIGHT_TOLERANCE:
+            raise ScenarioError(f"{path}: {key}: z must be the ground height {ground:.3f} m there (got {list(p)!r})")
+
+
 def _model(path: Path, table, point_mass: bool) -> ModelMismatch:
     if table is None:
         return ModelMismatch()
@@ -490,6 +514,10 @@ def _initial(path: Path, table, point_mass: bool) -> Initial:
             r.fail("com", "must be above the feet", list(com))
         if com[2] - ground > MAX_COM_HEIGHT:
             r.fail("com", f"must be at most {MAX_COM_HEIGHT:g} m above the feet", list(com))
+        lean = min(math.hypot(com[0] - f[0], com[1] - f[1]) for f in (left, right))
+        if lean > com[2] - ground:  # the plant's fall: leaning past 45 deg, at tick 0
+            r.fail("com", f"must be at most its height above the feet ({com[2] - ground:g} m) from a foot "
+                   f"horizontally (farther, it leans past 45 deg: a fall)", list(com))
     if left is not None and right is not None and not left[1] > right[1]:
         r.fail("left_foot", "must be to the left (larger y) of right_foot", list(left))
     return Initial(com, left, right, mass if mass is not None else (DEFAULT_MASS if point_mass else None))
@@ -501,8 +529,8 @@ def _sole(path: Path, table, point_mass: bool) -> SoleShape | None:
     r = _Reader(path, table, "sole")
     if not point_mass:
         r.fail("", "is for the point mass only (a full-body robot takes its soles from its model)", table)
-    length = r.number("length", DEFAULT_SOLE.length, positive=True, maximum=MAX_SOLE, unit=" m")
-    width = r.number("width", DEFAULT_SOLE.width, positive=True, maximum=MAX_SOLE, unit=" m")
+    length = r.number("length", DEFAULT_SOLE.length, positive=True, minimum=MIN_SOLE, maximum=MAX_SOLE, unit=" m")
+    width = r.number("width", DEFAULT_SOLE.width, positive=True, minimum=MIN_SOLE, maximum=MAX_SOLE, unit=" m")
     heel = r.number("heel_to_point", DEFAULT_SOLE.heel_to_point, nonnegative=True)
     if heel > length:
         r.fail("heel_to_point", f"must be within the sole length {length} m", heel)
@@ -513,14 +541,15 @@ def _sole(path: Path, table, point_mass: bool) -> SoleShape | None:
 def _terrain(path: Path, table) -> Terrain:
     r = _Reader(path, table, "terrain")
     kind = r.string("kind", ("flat", "stairs", "blocks", "random"), default="flat")
-    width = r.number("width", 2.0, positive=True, maximum=MAX_WIDTH, unit=" m")
+    width = r.number("width", 2.0, positive=True, minimum=MIN_TERRAIN_SIZE, maximum=MAX_WIDTH, unit=" m")
     if kind == "stairs":
         start = r.number("start", required=True)
         r.within("start", start, TERRAIN_EXTENT)
         rise = r.number("rise", required=True)
-        if rise == 0.0 or abs(rise) > 0.3:
-            r.fail("rise", "must be non-zero and at most 0.3 m in size", rise)
-        run = r.number("run", required=True, positive=True, maximum=2 * TERRAIN_EXTENT, unit=" m")
+        if not MIN_TERRAIN_SIZE <= abs(rise) <= 0.3:
+            r.fail("rise", f"must be at least {MIN_TERRAIN_SIZE:g} m and at most 0.3 m in size", rise)
+        run = r.number("run", required=True, positive=True, minimum=MIN_TERRAIN_SIZE, maximum=2 * TERRAIN_EXTENT,
+                       unit=" m")
         count = r.integer("count", minimum=1, maximum=MAX_STAIRS)
         end = start + (count - 1) * run  # the last riser
         if abs(end) > TERRAIN_EXTENT:
@@ -538,10 +567,11 @@ def _terrain(path: Path, table) -> Terrain:
         for i, item in enumerate(raw):
             b = _Reader(path, item, f"terrain.blocks[{i}]")
             x0, x1 = b.vector("x", 2, required=True)
-            if not x1 > x0:
-                b.fail("x", "must be [x0, x1] with x1 > x0", [x0, x1])
+            if not x1 - x0 >= MIN_TERRAIN_SIZE - 1e-12:  # [0.5, 0.501] is 1 mm, though 0.501 - 0.5 < 0.001
+                b.fail("x", f"must be [x0, x1] with x1 >= x0 + {MIN_TERRAIN_SIZE:g} m", [x0, x1])
             b.within("x", (x0, x1), TERRAIN_EXTENT)
-            height = b.number("height", required=True, positive=True, maximum=MAX_BLOCK_HEIGHT, unit=" m")
+            height = b.number("height", required=True, positive=True, minimum=MIN_TERRAIN_SIZE,
+                              maximum=MAX_BLOCK_HEIGHT, unit=" m")
             b.finish()
             blocks.append(Block(x0, x1, height))
         r.finish()

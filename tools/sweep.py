@@ -39,16 +39,16 @@ import os
 import re
 import shlex
 import signal
+import socket
 import sys
 import time
-import tomllib
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from tools.scenario import ScenarioError, parse
+from tools.scenario import MAX_VALUE_CHARS, ScenarioError, _shown, check_output_dir, parse, read_toml
 
 SWEEP_KEYS = ("name", "base", "seed", "samples", "axes")
 AXIS_KEYS = ("key", "values", "range", "choices")
@@ -57,6 +57,13 @@ RESULT_COLUMNS = ("seed", "exit", "completed", "fell", "fall_reason", "steps_lan
                   "ss_zmp_feasible_p95", "zmp_saturated_share", "edge_contacts", "wall_time", "error")
 TIMING_COLUMNS = ("wall_time",)
 _SEGMENT = re.compile(r"[A-Za-z_][A-Za-z0-9_-]*|[0-9]+")
+# Bounds checked before any run is built (the shipped sweeps: at most 5 axes, 100 values, 100 runs).
+MAX_RUNS = 100_000  # runs of one sweep: each is validated (~1 ms) and held in memory before the first starts
+MAX_AXES = 32
+MAX_AXIS_VALUES = 1000  # values or choices of one axis (the repeat check compares every pair)
+MAX_WORKERS = 1024  # --workers (a process pool's semaphore overflows near 2**31)
+OUTPUT_FILES = ("sweep.json", "results.csv", "report.md", "success_rate.png", "survival_map.png")  # in DIR, runs/ aside
+RAY_PROBE_TIMEOUT = 5.0  # [s] to open a TCP connection to a --ray cluster address (ray.init retries for minutes)
 
 
 class SweepError(ScenarioError):
@@ -106,7 +113,7 @@ class Run:
 
 # ---- reading a sweep file -----------------------------------------------------------------------------
 def _fail(path: Path, key: str, problem: str, value) -> None:
-    raise SweepError(f"{path}: {key}: {problem} (got {value!r})")
+    raise SweepError(f"{path}: {key}: {problem} (got {_shown(value)})")
 
 
 def split_key(key: str) -> tuple:
@@ -171,11 +178,9 @@ def load_sweep(path: str | Path) -> Sweep:
     """Read and check a sweep file and its base scenario; raises SweepError (one line)."""
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text())
-    except OSError as e:
-        raise SweepError(f"{path}: cannot read the file ({e.strerror})") from None
-    except tomllib.TOMLDecodeError as e:
-        raise SweepError(f"{path}: not valid TOML ({e})") from None
+        data = read_toml(path, "sweep")
+    except ScenarioError as e:
+        raise SweepError(str(e)) from None
     for k in data:
         if k not in SWEEP_KEYS:
             _fail(path, k, "unknown key", data[k])
@@ -187,13 +192,13 @@ def load_sweep(path: str | Path) -> Sweep:
     base_rel = data["base"]
     if not isinstance(base_rel, str):
         _fail(path, "base", "must be a string (a scenario file relative to the sweep file)", base_rel)
+    if "\0" in base_rel:  # no file name holds one (the file system call would raise)
+        _fail(path, "base", "must be a file name without NUL characters", base_rel)
     base_path = path.parent / base_rel
     try:
-        base = tomllib.loads(base_path.read_text())
-    except OSError as e:
-        _fail(path, "base", f"cannot read {base_path} ({e.strerror})", base_rel)
-    except tomllib.TOMLDecodeError as e:
-        _fail(path, "base", f"{base_path} is not valid TOML ({e})", base_rel)
+        base = read_toml(base_path)
+    except ScenarioError as e:
+        _fail(path, "base", str(e), base_rel)
     try:
         parse(copy.deepcopy(base), base_path)
     except ScenarioError as e:
@@ -202,14 +207,26 @@ def load_sweep(path: str | Path) -> Sweep:
     for k, v in (("seed", seed), ("samples", samples)):
         if isinstance(v, bool) or not isinstance(v, int) or v < 0:
             _fail(path, k, "must be an integer >= 0", v)
+    if samples > MAX_RUNS:
+        _fail(path, "samples", f"must be <= {MAX_RUNS} (the most runs of one sweep)", samples)
     raw_axes = data.get("axes")
     if not isinstance(raw_axes, list) or not raw_axes or not all(isinstance(a, dict) for a in raw_axes):
         _fail(path, "axes", "must be a non-empty array of tables [[axes]]", raw_axes)
+    if len(raw_axes) > MAX_AXES:
+        raise SweepError(f"{path}: axes: must hold at most {MAX_AXES} axes (got {len(raw_axes)} axes)")
     axes = tuple(_axis(path, i, a, base, base_path, samples) for i, a in enumerate(raw_axes))
     for i, a in enumerate(axes):
         for j in range(i):
             if axes[j].path == a.path:
                 _fail(path, f"axes[{i}].key", f"repeats axes[{j}].key", a.key)
+            short, long = sorted((axes[j].path, a.path), key=len)
+            if long[:len(short)] == short:  # setting the longer would reach into the shorter's replacement
+                _fail(path, f"axes[{i}].key", f"overlaps axes[{j}].key = {axes[j].key!r}: one is a part of the "
+                      f"other", a.key)
+    runs = samples if samples > 0 else math.prod(len(a.values) for a in axes)
+    if runs > MAX_RUNS:
+        _fail(path, "axes", f"the grid has {runs} runs (the product of the axes' numbers of values), more than "
+              f"the {MAX_RUNS} of one sweep", [len(a.values) for a in axes])
     sweep = Sweep(path, name, base_path, base, seed, samples, axes)
     _check_axis_values(sweep)
     return sweep
@@ -230,6 +247,8 @@ def _axis(path: Path, i: int, table: dict, base: dict, base_path: Path, samples:
     except ValueError:
         _fail(path, f"{where}.key", 'must be a dotted path like "walk.step_duration" or "disturbances.0.force.1"',
               key)
+    if len(key) > MAX_VALUE_CHARS:  # no scenario key is this long, and the messages quote it whole
+        _fail(path, f"{where}.key", f"must be at most {MAX_VALUE_CHARS} characters", key)
     why = check_path(base, segments)
     if why is not None:
         _fail(path, f"{where}.key", f"not in the scenario {base_path}: {why}", key)
@@ -252,9 +271,11 @@ def _axis(path: Path, i: int, table: dict, base: dict, base_path: Path, samples:
         return Axis(key, segments, range=(float(raw[0]), float(raw[1])))
     if not isinstance(raw, list) or not raw:
         _fail(path, f"{where}.{kind}", "must be a non-empty list", raw)
+    if len(raw) > MAX_AXIS_VALUES:
+        raise SweepError(f"{path}: {where}.{kind}: must hold at most {MAX_AXIS_VALUES} values (got {len(raw)} values)")
     for j, v in enumerate(raw):
         if any(type(u) is type(v) and u == v for u in raw[:j]):
-            _fail(path, f"{where}.{kind}", f"repeats {v!r}", raw)
+            _fail(path, f"{where}.{kind}", f"repeats {_shown(v)}", raw)
     return Axis(key, segments, **{kind: tuple(raw)})
 
 
@@ -267,7 +288,7 @@ def _check_axis_values(sweep: Sweep) -> None:
             try:
                 parse(data, sweep.base_path)
             except ScenarioError as e:
-                raise SweepError(f"{sweep.path}: axes[{i}].{a.kind}: {a.key} = {v!r} is rejected: {e}") from None
+                raise SweepError(f"{sweep.path}: axes[{i}].{a.kind}: {a.key} = {_shown(v)} is rejected: {e}") from None
 
 
 # ---- expansion ----------------------------------------------------------------------------------------
@@ -309,7 +330,7 @@ def expand(sweep: Sweep) -> list[Run]:
         try:
             parse(data, sweep.base_path)
         except ScenarioError as e:
-            settings = ", ".join(f"{a.key} = {v!r}" for a, v in zip(sweep.axes, values))
+            settings = ", ".join(f"{a.key} = {_shown(v)}" for a, v in zip(sweep.axes, values))
             raise SweepError(f"{sweep.path}: run {rid} ({settings}) is rejected: {e}") from None
         runs.append(Run(rid, index, run_seed(sweep.seed, index), values, data))
     return runs
@@ -428,12 +449,27 @@ class PoolBackend(Backend):
                     p.join(5.0)
 
 
+def _probe(address: str) -> None:
+    """Refuse a cluster address `HOST:PORT` (or `ray://HOST:PORT`) where nothing accepts a TCP connection:
+    ray.init would retry it for minutes. 'local', 'auto' and other forms are left to Ray."""
+    m = re.fullmatch(r"(?:ray://)?(\[[0-9A-Fa-f:.]+\]|[^:/\[\]]+):([0-9]{1,5})", address)
+    if m is None:
+        return
+    host, port = m.group(1).strip("[]"), int(m.group(2))
+    try:
+        socket.create_connection((host, port), timeout=RAY_PROBE_TIMEOUT).close()
+    except (OSError, OverflowError) as e:  # OverflowError: a port above 65535
+        why = getattr(e, "strerror", None) or str(e) or type(e).__name__
+        raise SweepError(f"--ray: nothing accepts a connection at {host}:{port} ({why}) (got {address!r})") from None
+
+
 class RayBackend(Backend):
     """Ray tasks of one CPU each: `local` starts a local instance (--workers CPUs), anything else is the
     address of a running cluster (`ray start --head` there; its nodes need this package installed, and
     --recordings needs DIR on a shared file system: summaries come back to the driver, recordings do not)."""
 
     def __init__(self, address: str, workers: int | None, quiet: bool = True):
+        _probe(address)  # before importing ray (half a second): a refused address fails at once
         try:
             import ray  # noqa: F401  (optional extra)
         except ImportError:
@@ -531,28 +567,78 @@ def _finished(out: Path, sweep: Sweep, runs: list[Run], resume: bool) -> dict[st
     plan = _plan(sweep, runs)
     plan_file = out / "sweep.json"
     done = {}
+    if (out / "runs").exists() and not (out / "runs").is_dir():
+        raise SweepError(f"--out: runs there is not a folder, the sweep cannot write its runs in it "
+                         f"(got {str(out)!r})")
     if plan_file.exists():
         if not resume:
             raise SweepError(f"--out: {out} already holds a sweep (sweep.json); pass --resume to finish it or "
                              f"choose another folder (got {str(out)!r})")
         try:
-            old = json.loads(plan_file.read_text())
-        except (OSError, json.JSONDecodeError) as e:
+            old = _read_json(plan_file)
+        except ValueError as e:
             raise SweepError(f"--out: {plan_file} is unreadable ({e}) (got {str(out)!r})") from None
-        if {k: v for k, v in old.items() if k != "sweep"} != {k: v for k, v in plan.items() if k != "sweep"}:
+        if not isinstance(old, dict) or ({k: v for k, v in old.items() if k != "sweep"}
+                                         != {k: v for k, v in plan.items() if k != "sweep"}):
             raise SweepError(f"--resume: {out} holds a different sweep (its sweep.json does not match "
                              f"{sweep.path}) (got {str(out)!r})")
-        known = {r.id for r in runs}
+        planned = {r["run"]: r["values"] for r in plan["runs"]}
+        keys = [a.key for a in sweep.axes]
         for f in sorted((out / "runs").glob("*/run.json")):
             try:
-                rec = json.loads(f.read_text())
-            except (OSError, json.JSONDecodeError):
+                rec = _read_json(f)
+            except ValueError:
                 continue  # a run cut off while writing: it runs again
-            if rec.get("run") in known and not rec["row"].get("lost"):
-                done[rec["run"]] = {"axes": [rec["axes"][a.key] for a in sweep.axes], "row": rec["row"]}
-    elif out.exists() and (out / "runs").exists() and any((out / "runs").iterdir()):
+            if not isinstance(rec, dict) or not isinstance(rec.get("run"), str):
+                raise SweepError(f"--resume: {f}: is not a run record {{run, seed, axes, row}} (got {_shown(rec)})")
+            rid, axes, row = rec["run"], rec.get("axes"), rec.get("row")
+            if rid not in planned:
+                continue
+            if not isinstance(axes, dict) or [axes.get(k) for k in keys] != planned[rid]:
+                raise SweepError(f"--resume: {f}: axes: must be the values sweep.json plans for {rid}, "
+                                 f"{_shown(dict(zip(keys, planned[rid])))} (got {_shown(axes)})")
+            if not _row_ok(row):
+                raise SweepError(f"--resume: {f}: row: must be a results row as the sweep writes it (exit 0, 1 "
+                                 f"or 2, error, each column of its type) (got {_shown(row)})")
+            if not row.get("lost"):
+                done[rid] = {"axes": planned[rid], "row": row}
+    elif (out / "runs").is_dir() and any((out / "runs").iterdir()):
         raise SweepError(f"--out: {out}/runs is not empty but there is no sweep.json (got {str(out)!r})")
     return done
+
+
+def _read_json(path: Path):
+    """A JSON file of DIR; ValueError (its message says why) when it cannot be read or is no JSON."""
+    if not path.is_file():  # a FIFO or a device could block or never end
+        raise ValueError("not a regular file")
+    try:
+        return json.loads(path.read_bytes().decode("utf-8"))
+    except OSError as e:
+        raise ValueError(e.strerror) from None
+    except RecursionError:
+        raise ValueError("arrays or objects nested too deeply") from None
+
+
+def _row_ok(row) -> bool:
+    """A results row as run_one writes it, as far as results.csv and the report read it: exit 0, 1 or 2, error,
+    fell when there is no error, and each column None or of its type."""
+    if not isinstance(row, dict) or type(row.get("exit")) is not int or row["exit"] not in (0, 1, 2):
+        return False
+    if "error" not in row or (not row["error"] and "fell" not in row):
+        return False
+    for c in RESULT_COLUMNS:
+        v = row.get(c)
+        if v is None:
+            continue
+        if c in ("fall_reason", "error"):
+            ok = isinstance(v, str)
+        elif c in ("completed", "fell"):
+            ok = isinstance(v, bool)
+        else:
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool)
+        if not ok:
+            return False
+    return True
 
 
 class _Progress:
@@ -631,6 +717,7 @@ def run_sweep(sweep: Sweep, runs: list[Run], out: Path, backend: Backend, *, res
               recordings: bool = False, quiet: bool = True, command: str = "") -> int:
     """Run what is not yet in `out`, writing each run's folder and results.csv as runs finish; then the
     report. Returns the exit code (0, 1 when some run raised, 130 when interrupted)."""
+    check_output_dir(out, OUTPUT_FILES)
     records = _finished(out, sweep, runs, resume)
     try:
         backend.start()  # before anything is written: a backend that cannot start is bad input
@@ -706,7 +793,9 @@ def _run(sweep, runs, out, backend, records, recordings, quiet, command) -> int:
 # ---- command line -------------------------------------------------------------------------------------
 def add_arguments(p) -> None:
     p.add_argument("sweep", type=Path, help="sweep file (TOML)")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    from tools.cli import path_arg
+
+    p.add_argument("--out", type=path_arg, required=True, help="output folder")
     p.add_argument("--workers", type=int, default=None, help="local worker processes; with --ray local, its CPUs (default: the cores)")
     p.add_argument("--ray", metavar="ADDRESS|local", default=None,
                    help="run on Ray: 'local' starts a local instance, else the address of a running cluster")
@@ -729,6 +818,8 @@ def _command(args) -> str:
 def cmd_sweep(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise SweepError(f"--workers: must be >= 1 (got {args.workers})")
+    if args.workers is not None and args.workers > MAX_WORKERS:
+        raise SweepError(f"--workers: must be <= {MAX_WORKERS} (got {args.workers})")
     if args.ray is not None and not args.ray:
         raise SweepError("--ray: give 'local' or the address of a running cluster (got '')")
     try:
