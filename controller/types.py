@@ -295,6 +295,12 @@ class WbcParams:
     # the model) less this [m] (inf: off): a target beyond it stretched the swing leg, its ankle roll at the limit,
     # until the IK's step diverged.
     swing_reach_margin: float = math.inf
+    # The IK's joint limits as a velocity damper (0: off, placo's own bound q + dq within the limits): within
+    # `joint_limit_damping_distance` [rad] of a limit a joint closes at most dt / this time [s] of its gap a tick,
+    # so it comes to rest on the limit over ~this time. Stopped in one tick, the other joints' speeds jumped (the
+    # G1's swing ankle pitch reaching its limit on stair descents: 140 rad/s^2 at the hip, the multibody ZMP 0.2 m off).
+    joint_limit_damping_time: float = 0.0
+    joint_limit_damping_distance: float = 0.1  # [rad]
     fixed_joints: str = ""  # regex (re.search) of joints the IK leaves at the standing pose (arms, head)
     # Stance-ankle compliance: the PD gains of the ankles of the feet on the ground are scaled by this, so that
     # their torque, hence the centre of pressure under the sole, is mostly the feed-forward's (1: off).
@@ -331,6 +337,12 @@ class WbcParams:
         if not self.swing_reach_margin >= 0.0:  # also NaN
             raise ValueError(f"WbcParams.swing_reach_margin must be >= 0 m, inf for off "
                              f"(got {self.swing_reach_margin!r})")
+        if not (math.isfinite(self.joint_limit_damping_time) and self.joint_limit_damping_time >= 0.0):
+            raise ValueError(f"WbcParams.joint_limit_damping_time must be finite and >= 0 s, 0 for off "
+                             f"(got {self.joint_limit_damping_time!r})")
+        if not (math.isfinite(self.joint_limit_damping_distance) and self.joint_limit_damping_distance > 0.0):
+            raise ValueError(f"WbcParams.joint_limit_damping_distance must be finite and > 0 rad "
+                             f"(got {self.joint_limit_damping_distance!r})")
         if not self.zmp_reference_max_outside >= 0.0:  # also NaN
             raise ValueError(f"WbcParams.zmp_reference_max_outside must be >= 0 m, inf for off "
                              f"(got {self.zmp_reference_max_outside!r})")

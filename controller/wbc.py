@@ -24,7 +24,8 @@ Per 1 ms tick (`WholeBodyController.update`):
    The stabilizer (controller.stabilizer) splits the desired ZMP between the feet on the ground; with
    `force_difference_gain` the feet's targets move apart vertically until the measured normal forces share the
    weight so.
-3. One placo KinematicsSolver step: support feet hard, swing foot, COM, trunk upright, posture (soft).
+3. One placo KinematicsSolver step: support feet hard, swing foot, COM, trunk upright, posture (soft); with
+   `joint_limit_damping_time` the joint limits it keeps are a velocity damper (`damped_joint_limits`).
 4. dq = (q_k - q_{k-1}) / dt (with `lift_off_keep_velocity`, kept on a lift-off tick: releasing the foot's
    hard task jumps the IK's solution, which is no motion), ddq by finite difference (low-passed), feed-forward
    torques of (q, dq, ddq) (controller.feedforward), actuator targets  ctrl = q + (kv / kp) dq + tau_ff / kp;
@@ -110,6 +111,17 @@ def straight_leg_reach(model, foot_frame: str) -> tuple[str, float]:
                                      - data.oMf[model.getFrameId(hip)].translation))
 
 
+def damped_joint_limits(q: np.ndarray, lower: np.ndarray, upper: np.ndarray, fraction: float,
+                        distance: float) -> tuple[np.ndarray, np.ndarray]:
+    """The IK's bounds (lower, upper) on q + dq [rad] for one tick, a velocity damper: a joint within `distance`
+    [rad] of a limit closes at most `fraction` (dt / damping time) of its gap to it, so it comes to rest on the
+    limit exponentially; farther from it, or already past it, the limit itself."""
+    gap_lower, gap_upper = q - lower, upper - q
+    damped_lower = np.where((gap_lower < distance) & (gap_lower > 0.0), q - fraction * gap_lower, lower)
+    damped_upper = np.where((gap_upper < distance) & (gap_upper > 0.0), q + fraction * gap_upper, upper)
+    return damped_lower, damped_upper
+
+
 def zmp_within(zmp_xy: np.ndarray, support, max_outside: float) -> np.ndarray:
     """The ZMP (2,) [m] drawn back toward the support region (`controller.support.SupportRegion`, None: none) to at
     most max_outside [m] outside it, along its offset from the region's closest point (inf: unchanged)."""
@@ -190,6 +202,9 @@ class WholeBodyController:
                 if re.search(params.fixed_joints, joint):
                     solver.mask_dof(joint)
         self.solver = solver
+        # the model's joint limits; with joint_limit_damping_time the IK's (placo reads the model's) move each tick
+        self._joint_limits = (self.model.lowerPositionLimit[7:].copy(), self.model.upperPositionLimit[7:].copy())
+        self._damping_fraction = dt / params.joint_limit_damping_time if params.joint_limit_damping_time > 0 else 0.0
         self.foot_target = {s: _level(self.robot.get_T_world_frame(self.foot_frames[s])) for s in Side}
         self.foot_task = {}
         for s in Side:
@@ -280,6 +295,15 @@ class WholeBodyController:
             T[:3, :3] = _yaw_matrix(yaw_ref)
         self.foot_task[self.swing].T_world_frame = T
 
+    def _ik_step(self) -> None:
+        """One placo step from the IK's own state, its joint limits damped (`joint_limit_damping_time`)."""
+        if self._damping_fraction > 0.0:
+            self.model.lowerPositionLimit[7:], self.model.upperPositionLimit[7:] = damped_joint_limits(
+                self.robot.state.q[7:], *self._joint_limits, self._damping_fraction,
+                self.params.joint_limit_damping_distance)
+        self.solver.solve(True)
+        self.robot.update_kinematics()
+
     # ---- the tick ---------------------------------------------------------------------------------------
     def update(self, cmd: Command | None, foot_pose, hold: bool = False,
                est: Estimate | None = None, cop: np.ndarray | None = None,
@@ -329,8 +353,7 @@ class WholeBodyController:
         if p.force_difference_gain > 0.0 and foot_load is not None and not hold:
             self._force_difference(split, foot_load)
 
-        self.solver.solve(True)
-        self.robot.update_kinematics()
+        self._ik_step()
         self.ik_ns = time.perf_counter_ns() - t0  # profiling only
         q = self.robot.state.q.copy()  # state.q is a view on placo's memory
         if hold:

@@ -14,8 +14,9 @@ _POSTURE = {
 
 PROFILE = RobotProfile(
     name="g1",
-    # max_drop: 0.10 m down completes but strikes the tread edges (3-33 toe / heel box contacts a walk).
-    steps=StepLimits(nominal_length=0.15, max_length=0.25, max_rise=0.10, max_drop=0.08, edge_margin=0.03,
+    # max_drop 0.10 m: walked on 0.25-0.35 m treads with no edge contact once the COM's drop was bounded
+    # (`com_height_max_acceleration`; 3-33 toe / heel box contacts a walk before, with max_drop 0.08 m).
+    steps=StepLimits(nominal_length=0.15, max_length=0.25, max_rise=0.10, max_drop=0.10, edge_margin=0.03,
                      riser_margin=0.035, max_yaw=0.3, max_yaw_in_place=1.2, max_backward=0.08,
                      max_lateral=0.06),
     # touchdown_depth 2 mm: deeper, the stiff leg presses the landing foot into the ground and the load bounces
@@ -76,10 +77,15 @@ PROFILE = RobotProfile(
     # and the G1 fell; 5 mm still did (models/README.md).
     # zmp_compensation_hold 60 ms (TALOS 30): eps waits out a touchdown's transient; 15 / 30 / 60 / 100 ms: random
     # family walks over 20 mm SS 20 / 6 / 4 / 5 of 100, against 14 held after lift-offs too (models/README.md).
+    # joint_limit_damping_time 30 ms: on stair descents the swing ankle's pitch reached its -0.873 rad limit at
+    # ~0.6 rad/s and stopped within a tick; the hip roll's speed jumped 1.3 rad/s and the multibody ZMP 0.2 m
+    # (20 / 60 ms: less gained on the stair grid, models/README.md).
+    # com_height_max_acceleration 2 m/s^2 (TALOS's): unbounded, the COM's drop toward a lower landing started at
+    # 0.3 m/s within a tick of the touchdown before it, and the G1 left the ground for ~25 ms (both feet unloaded).
     wbc=WbcParams(fixed_joints=r"_(shoulder|elbow|wrist)_", ankle_joints=r"^{side}_ankle_",
                   zmp_compensation_measured=1.0, zmp_compensation_time=0.005, zmp_compensation_hold=0.06,
-                  com_height_lead_up=1.0, com_height_lead_down=True,
+                  com_height_lead_up=1.0, com_height_lead_down=True, com_height_max_acceleration=2.0,
                   com_reference_measured=True,
-                  zmp_reference_max_outside=0.02, swing_reach_margin=0.015,
+                  zmp_reference_max_outside=0.02, swing_reach_margin=0.015, joint_limit_damping_time=0.03,
                   cop_feedback_gain=0.5, force_difference_gain=1e-4),
 )

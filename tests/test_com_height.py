@@ -81,3 +81,17 @@ def test_talos_steps_down_8cm_with_a_foot_always_loaded(tmp_path):
     tr = r.trace
     airborne = int(np.isnan(tr["zmp_actual"][:, 0]).sum())
     assert airborne == 0
+
+
+def test_the_g1_steps_down_8cm_with_a_foot_loaded(tmp_path):
+    """The G1 off one 0.08 m step down (its profile's 2 m/s^2 bound): measured 2 ticks without a centre of pressure
+    (0 off 0.06 m), 51 with the plain lag (29 off 0.06 m: the touchdown before the lower landing started the COM's
+    drop at 0.3 m/s within a tick, and both feet unloaded)."""
+    from tools.loop import run_scenario
+    from tools.scenario import load
+
+    path = tmp_path / "step_down.toml"
+    path.write_text(STEP_DOWN.replace('robot = "talos"', 'robot = "g1"'))
+    r = run_scenario(load(path))
+    assert r.completed, r.fall_reason
+    assert int(np.isnan(r.trace["zmp_actual"][:, 0]).sum()) <= 2

@@ -159,7 +159,7 @@ def test_max_drop_limits_steps_down_only():
 
 @pytest.mark.parametrize("robot,rise,allowed", [("talos", 0.16, True), ("talos", 0.17, False), ("talos", -0.12, True),
                                               ("talos", -0.13, False), ("g1", 0.10, True), ("g1", 0.11, False),
-                                              ("g1", -0.08, True), ("g1", -0.09, False)])
+                                              ("g1", -0.10, True), ("g1", -0.11, False)])
 def test_the_profiles_stair_limits(robot, rise, allowed):
     """The shipped profiles' rise and drop limits, as the stair-limit sweeps measured them walkable."""
     from models.robots import PROFILES, load_robot

@@ -9,6 +9,7 @@ Push times are read from the calm walk's events: the middle of step 2's single s
 from __future__ import annotations
 
 import json
+import math
 import textwrap
 
 import numpy as np
@@ -250,20 +251,20 @@ def _stairs(scenarios_dir, tmp_path, robot: str, rise: float, run: float):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("robot,rise,run", [("g1", -0.08, 0.30), ("g1", 0.10, 0.35), ("talos", -0.12, 0.30)])
+@pytest.mark.parametrize("robot,rise,run", [("g1", -0.10, 0.30), ("g1", 0.10, 0.35), ("talos", -0.12, 0.30)])
 def test_stairs_at_the_allocators_limits(scenarios_dir, tmp_path, robot, rise, run):
     """What the allocator allows, the robot walks: the G1 fell on 0.08 m stairs down (every tread: the landing leg
     arrived stretched, before com_height_lead_down) and on 0.08 m up on 0.35 m treads (a toe box on the riser,
     before swing_tow_clearance), both within its max_rise then; TALOS fell on 0.13 m down, now beyond its
-    max_drop."""
+    max_drop. The G1's 0.10 m down struck the tread edges until its COM's drop was bounded."""
     from conftest import check_the_laws_promise, walk_terrain
 
     summary = walk_terrain(_stairs(scenarios_dir, tmp_path, robot, rise, run), tmp_path / "walk",
                            max_landing_error=5e-4)
     assert summary["at_rest"] and summary["final_cp_inside_support"]
-    # measured SS ZMP p95: G1 36.1 mm down, 36.1 mm up (a stated miss of the 20 mm target; 34.0 / 34.8 before the
-    # 10 ms unload before a lift-off), TALOS 6.9 mm
-    check_the_laws_promise(summary, ss_p95=0.038)
+    # measured SS ZMP p95: G1 28.0 mm down, 22.4 mm up (a stated miss of the 20 mm target, which is the family's to
+    # 0.06 m), TALOS 5.4 mm
+    check_the_laws_promise(summary, ss_p95=0.030)
 
 
 @pytest.mark.slow
@@ -629,7 +630,8 @@ def test_the_g1_waits_out_a_force_dip_and_learns_its_touchdown_time(monkeypatch,
     leaving foot's force dipped under the contact threshold for a tick or two as the other foot's touchdown
     settled, the foot lifted, and carried 80-160 N for the next 20-60 ms. `touchdown_lead_window` 5: the
     touchdowns came 5-20 ms before the law's horizon ended, the capture point short of its target. Measured
-    with both: SS ZMP p95 34.8 mm, CP at touchdown p95 9.3 mm; with neither: 58.1 and 16.8 mm."""
+    with both: SS ZMP p95 18.5 mm, CP at touchdown p95 6.8 mm; with neither: 49.5 and 18.7 mm (34.8 / 9.3 and
+    58.1 / 16.8 when the two were added, before the stabilizer and the G1's COM-drop bound)."""
     from tools.summary import summarise
 
     def walk():
@@ -639,10 +641,10 @@ def test_the_g1_waits_out_a_force_dip_and_learns_its_touchdown_time(monkeypatch,
         return s["zmp_tracking"]["single_support"]["p95"], s["cp_target_error"]["p95"]
 
     ss, cp = walk()
-    assert ss < 0.038 and cp < 0.011, (ss, cp)
+    assert ss < 0.022 and cp < 0.009, (ss, cp)
     _with_profile(monkeypatch, "g1", gait={"lift_off_unloaded_time": 0.0, "touchdown_lead_window": 0})
     ss, cp = walk()
-    assert ss > 0.05 and cp > 0.014, (ss, cp)
+    assert ss > 0.04 and cp > 0.014, (ss, cp)
 
 
 @pytest.mark.slow
@@ -687,9 +689,12 @@ def test_the_swing_target_within_reach_keeps_the_ik_step_bounded(scenarios_dir, 
     reaching for it, straightens (knee 0.2 rad) with its ankle roll at the 0.262 rad limit, and the IK's step
     diverged within 30 ms (joint speeds to thousands of rad/s) and the G1 fell. With the target kept within the
     straight leg less `swing_reach_margin` the leg stays bent and the walk completes, its IK joint speeds within
-    those of walking but on one touchdown tick."""
+    those of walking but on one touchdown tick. Checked on the profile it was measured on: with the COM's drop
+    bounded and the joint limits damped (as shipped) the cell falls another way (the hovering towed foot touches
+    down 0.26 m from its point; README, "Pushes")."""
     import controller.wbc as wbc_module
 
+    _with_profile(monkeypatch, "g1", wbc={"joint_limit_damping_time": 0.0, "com_height_max_acceleration": math.inf})
     path = _pushed(scenarios_dir, tmp_path, "g1_flat", 1.65, (0.0, 70.0, 0.0), 0.1)
     speeds = []
     update = wbc_module.WholeBodyController.update
@@ -706,7 +711,8 @@ def test_the_swing_target_within_reach_keeps_the_ik_step_bounded(scenarios_dir, 
     fast = int(np.sum(np.array(speeds) > 10.0))  # [rad/s]
     assert fast <= 1, fast  # measured: 1, a 56 rad/s knee step on the touchdown tick at 3.85 s
     speeds.clear()
-    _with_profile(monkeypatch, "g1", wbc={"swing_reach_margin": float("inf")})
+    _with_profile(monkeypatch, "g1", wbc={"swing_reach_margin": float("inf"), "joint_limit_damping_time": 0.0,
+                                          "com_height_max_acceleration": math.inf})
     result = run_scenario(load(path))
     assert not result.completed
     assert int(np.sum(np.array(speeds) > 100.0)) > 100  # measured: 430 ticks

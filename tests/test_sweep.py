@@ -288,7 +288,7 @@ def test_shipped_sweeps_are_valid():
                       "talos_sagittal_impulse_large": 48, "talos_impulse_ratio": 56,
                       "g1_impulse_ratio": 56, "talos_impulse_preview_large": 32, "talos_random_terrain_limits": 100,
                       "g1_random_terrain_limits": 100, "talos_random_climbs": 100, "g1_random_climbs": 100,
-                      "talos_stair_limits": 12, "g1_stair_limits": 15, "talos_random_family_oos": 50,
+                      "talos_stair_limits": 12, "g1_stair_limits": 18, "talos_random_family_oos": 50,
                       "g1_random_family_oos": 50, "talos_random_push_oos": 48, "g1_random_push_oos": 48,
                       "talos_random_terrain_oos": 30, "g1_random_terrain_oos": 30,
                       "talos_walking_double_support_impulse": 64, "g1_walking_double_support_impulse": 64,
