@@ -68,30 +68,17 @@ count = 1
 """
 
 
-def test_talos_steps_down_8cm_with_a_foot_always_loaded(tmp_path):
-    """Off a 0.08 m step the COM reference comes down at <= 2 m/s^2: no tick without a centre of pressure (with
-    the plain lag both feet left the ground for 52 ticks after the step onto the upper tread)."""
+@pytest.mark.parametrize("robot,most", [("talos", 0), ("g1", 2)])
+def test_a_robot_steps_down_8cm_with_a_foot_loaded(tmp_path, robot, most):
+    """Off a 0.08 m step the COM reference comes down at <= 2 m/s^2 (both profiles' bound), so the robot keeps a
+    centre of pressure: measured TALOS 0 ticks without one (52 with the plain lag, after the step onto the upper
+    tread), the G1 2 (0 off 0.06 m; 51 with the plain lag, 29 off 0.06 m: the touchdown before the lower landing
+    started the COM's drop at 0.3 m/s within a tick, and both feet unloaded)."""
     from tools.loop import run_scenario
     from tools.scenario import load
 
     path = tmp_path / "step_down.toml"
-    path.write_text(STEP_DOWN)
+    path.write_text(STEP_DOWN.replace('robot = "talos"', f'robot = "{robot}"'))
     r = run_scenario(load(path))
     assert r.completed, r.fall_reason
-    tr = r.trace
-    airborne = int(np.isnan(tr["zmp_actual"][:, 0]).sum())
-    assert airborne == 0
-
-
-def test_the_g1_steps_down_8cm_with_a_foot_loaded(tmp_path):
-    """The G1 off one 0.08 m step down (its profile's 2 m/s^2 bound): measured 2 ticks without a centre of pressure
-    (0 off 0.06 m), 51 with the plain lag (29 off 0.06 m: the touchdown before the lower landing started the COM's
-    drop at 0.3 m/s within a tick, and both feet unloaded)."""
-    from tools.loop import run_scenario
-    from tools.scenario import load
-
-    path = tmp_path / "step_down.toml"
-    path.write_text(STEP_DOWN.replace('robot = "talos"', 'robot = "g1"'))
-    r = run_scenario(load(path))
-    assert r.completed, r.fall_reason
-    assert int(np.isnan(r.trace["zmp_actual"][:, 0]).sum()) <= 2
+    assert int(np.isnan(r.trace["zmp_actual"][:, 0]).sum()) <= most

@@ -694,7 +694,8 @@ def test_the_swing_target_within_reach_keeps_the_ik_step_bounded(scenarios_dir, 
     down 0.26 m from its point; README, "Pushes")."""
     import controller.wbc as wbc_module
 
-    _with_profile(monkeypatch, "g1", wbc={"joint_limit_damping_time": 0.0, "com_height_max_acceleration": math.inf})
+    measured_on = {"joint_limit_damping_time": 0.0, "com_height_max_acceleration": math.inf}
+    _with_profile(monkeypatch, "g1", wbc=measured_on)
     path = _pushed(scenarios_dir, tmp_path, "g1_flat", 1.65, (0.0, 70.0, 0.0), 0.1)
     speeds = []
     update = wbc_module.WholeBodyController.update
@@ -711,8 +712,7 @@ def test_the_swing_target_within_reach_keeps_the_ik_step_bounded(scenarios_dir, 
     fast = int(np.sum(np.array(speeds) > 10.0))  # [rad/s]
     assert fast <= 1, fast  # measured: 1, a 56 rad/s knee step on the touchdown tick at 3.85 s
     speeds.clear()
-    _with_profile(monkeypatch, "g1", wbc={"swing_reach_margin": float("inf"), "joint_limit_damping_time": 0.0,
-                                          "com_height_max_acceleration": math.inf})
+    _with_profile(monkeypatch, "g1", wbc={**measured_on, "swing_reach_margin": math.inf})
     result = run_scenario(load(path))
     assert not result.completed
     assert int(np.sum(np.array(speeds) > 100.0)) > 100  # measured: 430 ticks

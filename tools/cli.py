@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from tools.execute import BadInput, execute
-from tools.scenario import MAX_SEED, PLANNERS, ScenarioError, _shown, check_output_dir, load
+from tools.scenario import MAX_SEED, PLANNERS, ScenarioError, _shown, check_output_dir, load, path_arg
 
 PAPER_CASES = ("paper_case_1", "paper_case_2", "paper_case_3", "paper_case_4")
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
@@ -30,13 +30,6 @@ def seed_arg(text: str) -> int:
     if not 0 <= seed <= MAX_SEED:
         raise argparse.ArgumentTypeError(f"must be an integer in [0, {MAX_SEED}] (got {_shown(text)})")
     return seed
-
-
-def path_arg(text: str) -> Path:
-    """--out: a non-empty path (Path("") is the current folder, which nobody means)."""
-    if not text:
-        raise argparse.ArgumentTypeError("must not be empty (got '')")
-    return Path(text)
 
 
 class _Parser(argparse.ArgumentParser):

@@ -9,6 +9,7 @@ it with `check_run_length`.
 
 from __future__ import annotations
 
+import argparse
 import math
 import os
 import re
@@ -392,6 +393,13 @@ def check_run_length(sc: Scenario, n_steps: int) -> None:
                             f"{worst:.0f} s (each step may be lengthened by {WalkParams.max_extension:g} s), "
                             f"more than the {limit:g} s a run may last at dt = {sc.dt:g} s "
                             f"(got {n_steps} steps)")
+
+
+def path_arg(text: str) -> Path:
+    """--out (an argparse type): a non-empty path (Path("") is the current folder, which nobody means)."""
+    if not text:
+        raise argparse.ArgumentTypeError("must not be empty (got '')")
+    return Path(text)
 
 
 def check_output_dir(out: Path, files: tuple[str, ...] = OUTPUT_FILES) -> None:

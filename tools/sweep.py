@@ -48,7 +48,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tools.scenario import MAX_VALUE_CHARS, ScenarioError, _shown, check_output_dir, parse, read_toml
+from tools.scenario import MAX_VALUE_CHARS, ScenarioError, _shown, check_output_dir, parse, path_arg, read_toml
 
 SWEEP_KEYS = ("name", "base", "seed", "samples", "axes")
 AXIS_KEYS = ("key", "values", "range", "choices")
@@ -793,8 +793,6 @@ def _run(sweep, runs, out, backend, records, recordings, quiet, command) -> int:
 # ---- command line -------------------------------------------------------------------------------------
 def add_arguments(p) -> None:
     p.add_argument("sweep", type=Path, help="sweep file (TOML)")
-    from tools.cli import path_arg
-
     p.add_argument("--out", type=path_arg, required=True, help="output folder")
     p.add_argument("--workers", type=int, default=None, help="local worker processes; with --ray local, its CPUs (default: the cores)")
     p.add_argument("--ray", metavar="ADDRESS|local", default=None,
